@@ -208,7 +208,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(func=_cmd_run)
 
     bench = sub.add_parser("bench", help="measure every speed and accuracy figure in one run")
-    bench.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    bench.add_argument("--json", type=Path, default=Path("bench.json"),
+                       help="write the figures here (default bench.json)")
     bench.add_argument("--only", default=None, help="comma-separated stages (default: all)")
     bench.add_argument("--quick", action="store_true", help="fewer samples, for a smoke run")
     bench.set_defaults(func=_cmd_bench)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 from foxglove_schemas_protobuf.Color_pb2 import Color
@@ -17,7 +18,7 @@ from swingstrike.estimation.model import KINDS, MotionModel
 from swingstrike.msgs import BallObservations, ExperimentCommand, Frame
 from swingstrike.msgs import estimation_pb2 as est
 from swingstrike.msgs.vision_pb2 import TrackMode
-from swingstrike.vision.results import FieldResult
+from swingstrike.vision.results import FieldResult, Window
 
 KIND_TO_MSG = {"linear": est.MODEL_KIND_LINEAR, "nonlinear": est.MODEL_KIND_NONLINEAR}
 MSG_TO_KIND = {v: k for k, v in KIND_TO_MSG.items()}
@@ -143,3 +144,94 @@ def annotations_msg(result: FieldResult, exposure_ns: int) -> ImageAnnotations:
                           text_color=_colour((1.0, 0.0, 0.0)),
                           background_color=_colour((1.0, 1.0, 1.0), 0.6))
     return ann
+
+
+# ---- annotations as bytes, built from cached pieces (the tracker's hot path) --------------
+#
+# Protobuf's wire format: a message is its fields in field-number order, each as a tag and,
+# for a message field, its length and its bytes; a repeated field is its elements one after
+# the other. Every foxglove annotation starts with its timestamp (field 1), so an annotation
+# is  timestamp field + the bytes of the same annotation without it.  Those rest bytes
+# depend only on the window (or the ball's centre and mode), so a search strip's are made
+# once per run, and the field's timestamp is serialised once per field, not ~20 times.
+# tests/vision/test_wire_annotations.py checks the result against annotations_msg.
+
+_CIRCLES_TAG = b"\x0a"     # ImageAnnotations.circles = 1, length-delimited
+_POINTS_TAG = b"\x12"      # ImageAnnotations.points = 2
+_TEXTS_TAG = b"\x1a"       # ImageAnnotations.texts = 3
+_TIMESTAMP_TAG = b"\x0a"   # {Points,Circle,Text}Annotation.timestamp = 1
+
+
+def varint(value: int) -> bytes:
+    """A non-negative int as a protobuf base-128 varint."""
+    out = bytearray()
+    while value > 0x7F:
+        out.append((value & 0x7F) | 0x80)
+        value >>= 7
+    out.append(value)
+    return bytes(out)
+
+
+def _length_delimited(tag: bytes, payload: bytes) -> bytes:
+    return tag + varint(len(payload)) + payload
+
+
+def _window_template(rgb: tuple[float, float, float]) -> PointsAnnotation:
+    pts = PointsAnnotation(type=PointsAnnotation.LINE_LOOP, outline_color=_colour(rgb),
+                           thickness=1.0)
+    for _ in range(4):
+        pts.points.add()
+    return pts
+
+
+_WINDOW_TEMPLATES = {kind: _window_template(rgb) for kind, rgb in _WINDOW_COLOURS.items()}
+_OTHER_WINDOW = _window_template((0.5, 0.5, 0.5))
+
+
+@lru_cache(maxsize=4096)
+def _window_rest(win: Window) -> bytes:
+    """A window's LINE_LOOP PointsAnnotation without its timestamp, serialised (cached:
+    the search strips are the same every field)."""
+    pts = _WINDOW_TEMPLATES.get(win.kind, _OTHER_WINDOW)
+    x0, y0, x1, y1 = win.col0, win.row0, win.col0 + win.width, win.row0 + win.height
+    for point, (x, y) in zip(pts.points, ((x0, y0), (x1, y0), (x1, y1), (x0, y1))):
+        point.x = float(x)
+        point.y = float(y)
+    return pts.SerializeToString()
+
+
+_PREDICTION_CIRCLE = CircleAnnotation(diameter=8.0, thickness=1.0,
+                                      outline_color=_colour((1.0, 0.5, 0.0)))
+_CENTRE_POINT = PointsAnnotation(type=PointsAnnotation.POINTS,
+                                 outline_color=_colour((1.0, 0.0, 0.0)), thickness=4.0)
+_CENTRE_POINT.points.add()
+_LABEL = TextAnnotation(font_size=12.0, text_color=_colour((1.0, 0.0, 0.0)),
+                        background_color=_colour((1.0, 1.0, 1.0), 0.6))
+
+
+def annotations_bytes(result: FieldResult, exposure_ns: int) -> bytes:
+    """``annotations_msg(result, exposure_ns).SerializeToString()``, built from cached pieces.
+
+    The same bytes (tested); what the tracker process publishes every field.
+    """
+    stamp = Timestamp(seconds=exposure_ns // 1_000_000_000, nanos=exposure_ns % 1_000_000_000)
+    head = _length_delimited(_TIMESTAMP_TAG, stamp.SerializeToString())
+    circles: list[bytes] = []
+    points = [_length_delimited(_POINTS_TAG, head + _window_rest(win)) for win in result.windows]
+    texts: list[bytes] = []
+    for b in result.balls:
+        if b.predicted_px is not None:
+            position = _PREDICTION_CIRCLE.position
+            position.x, position.y = b.predicted_px
+            circles.append(_length_delimited(_CIRCLES_TAG,
+                                             head + _PREDICTION_CIRCLE.SerializeToString()))
+        if b.centre_px is not None:
+            col, row = b.centre_px
+            point = _CENTRE_POINT.points[0]
+            point.x, point.y = col, row
+            points.append(_length_delimited(_POINTS_TAG, head + _CENTRE_POINT.SerializeToString()))
+            position = _LABEL.position
+            position.x, position.y = col + 12, row - 12
+            _LABEL.text = f"ball {b.index + 1} {b.mode}"
+            texts.append(_length_delimited(_TEXTS_TAG, head + _LABEL.SerializeToString()))
+    return b"".join(circles + points + texts)

@@ -113,6 +113,10 @@ class ArmController:
         self._mode = "idle"
         self._accepted = 0
         self._rejected = 0
+        self._servo_steps = 0
+        self._ref_changes = 0
+        self._rest_key: tuple[int, int, str] | None = None
+        self._rest = False
         self.last_rejection = ""
 
     # ------------------------------------------------------------------ inputs
@@ -209,6 +213,7 @@ class ArmController:
         while self._pending and self._pending[0][0] <= self._t:
             t_eff, q = self._pending.popleft()
             self._ref = q
+            self._ref_changes += 1
             self._last_effective_t = t_eff
             self._mode = "tracking"
         if (self._mode == "tracking"
@@ -216,12 +221,28 @@ class ArmController:
             self._mode = "watchdog"
 
     def _at_rest(self) -> bool:
-        if not (np.all(self._dq == 0.0) and np.all(self._ddq == 0.0)):
-            return False
-        return self._mode != "tracking" or bool(np.all(self._ref == self._q))
+        # Asked before every servo step (1 kHz); the answer changes only when the joints
+        # moved, the reference changed or the mode did, so it is kept until one of them does.
+        key = (self._servo_steps, self._ref_changes, self._mode)
+        if key != self._rest_key:
+            self._rest_key = key
+            self._rest = (not (self._dq.any() or self._ddq.any())
+                          and (self._mode != "tracking" or not (self._ref != self._q).any()))
+        return self._rest
 
     def step(self, t_to_s: float) -> ArmState:
         """Advance the simulation to t_to_s (no-op if not later than now); the new state."""
+        self.advance(t_to_s)
+        return self.state
+
+    @property
+    def motion_count(self) -> int:
+        """How many servo steps have moved the joints so far: unchanged means q and dq are
+        exactly as they were (an arm at rest), so anything computed from them still holds."""
+        return self._servo_steps
+
+    def advance(self, t_to_s: float) -> None:
+        """:meth:`step` without building the state (the 1 kHz physics loop)."""
         t_to = float(t_to_s)
         if not math.isfinite(t_to):
             raise ValueError("t_to_s must be finite")
@@ -245,9 +266,9 @@ class ArmController:
                 self._t = t_to
                 break
             self._servo_step(h)
+            self._servo_steps += 1
             self._t += h
         self._take_effective()
-        return self.state
 
     # ------------------------------------------------------------------ outputs
     @property

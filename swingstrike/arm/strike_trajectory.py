@@ -168,6 +168,13 @@ class JointTrajectory:
         p, v, a = self._traj.at_time(tau)
         return np.array(p), np.array(v), np.array(a)
 
+    def sample_joints(self, t_s: float) -> tuple[list[float], list[float], list[float]]:
+        """(q, dq, ddq) at absolute time t_s as plain float lists (rad, rad/s, rad/s^2):
+        the same values as :meth:`sample` without building arrays (for 100 Hz streaming)."""
+        tau = min(max(t_s - self.t0_s, 0.0), self.duration_s)
+        p, v, a = self._traj.at_time(tau)
+        return list(p), list(v), list(a)
+
     def position_extrema(self) -> tuple[FloatArray, FloatArray]:
         """(min, max) joint positions reached over the trajectory (rad)."""
         ext = self._traj.position_extrema

@@ -22,6 +22,7 @@ from swingstrike.estimation.model import (
 from swingstrike.estimation.nonlinear import (
     NonlinearConfig,
     NonlinearFitResult,
+    NonlinearTrack,
     NotPhysical,
     fit_nonlinear,
     nonlinear_model,
@@ -49,6 +50,7 @@ __all__ = [
     "MotionModel",
     "NonlinearConfig",
     "NonlinearFitResult",
+    "NonlinearTrack",
     "NotPhysical",
     "PendulumParams",
     "PseudoConfig",

@@ -185,6 +185,63 @@ def _median_us(fn: Any, args_list: list[tuple[Any, ...]]) -> float:
     return float(np.median(ts) * 1e6)
 
 
+def _percentiles_us(samples_ns: list[int]) -> tuple[float, float]:
+    """(p50, p99) in us of per-call times in ns."""
+    us = np.asarray(samples_ns, dtype=np.float64) * 1e-3
+    return float(np.percentile(us, 50)), float(np.percentile(us, 99))
+
+
+def _per_field(seed: int, fields: int = 500) -> dict[str, float]:
+    """Cost per field (us, p50 and p99) of the estimator on two balls swinging 30 x 15 cm.
+
+    Each field gives both balls' centres (pixels of the pendulum truth plus 0.3 mm noise,
+    25 fields/s); a field's cost is both add_observation calls, nonlinear refinement and
+    publication included (model_kind "auto": nonlinear from the second field on). Also the
+    O(1) linear update alone (LinearFit.add) and a whole linear observation, p50/p99.
+    """
+    rng = np.random.default_rng(seed + 2)
+    cal = _calibration()
+    t = 500.0 + np.arange(fields) / RATE_HZ
+    est = Estimator(EstimatorConfig(model_kind="auto"), [cal, cal])
+    pixels = []
+    deflections: list[list[float]] = []
+    for ball in range(2):
+        pos = truth_positions(t - t[0], _orbit(0.30, 0.15, rng))
+        pos += rng.normal(0.0, NOISE_M, pos.shape)
+        pm = est.pseudo_map(ball)
+        deflections = pos.tolist() if ball == 0 else deflections
+        pixels.append([pm.pixel(x, y) for x, y in pos.tolist()])
+    tl = t.tolist()
+    clock = time.perf_counter_ns
+    per_field: list[int] = []
+    for i in range(fields):
+        t0 = clock()
+        est.add_observation(0, tl[i], *pixels[0][i])
+        est.add_observation(1, tl[i], *pixels[1][i])
+        per_field.append(clock() - t0)
+    m = est.model(0)
+    assert m is not None and m.kind == "nonlinear"
+    out: dict[str, float] = {}
+    out["estimator_per_field_2_balls_p50_us"], out["estimator_per_field_2_balls_p99_us"] = \
+        _percentiles_us(per_field[10:])
+    fit = LinearFit(ALPHA, OMEGA)
+    lin_ns: list[int] = []
+    for ti, (x, y) in zip(tl, deflections):
+        t0 = clock()
+        fit.add(ti, x, y)
+        lin_ns.append(clock() - t0)
+    out["linear_update_p50_us"], out["linear_update_p99_us"] = _percentiles_us(lin_ns)
+    lin = Estimator(EstimatorConfig(model_kind="linear"), [cal])
+    obs_ns: list[int] = []
+    for i in range(fields):
+        t0 = clock()
+        lin.add_observation(0, tl[i], *pixels[0][i])
+        obs_ns.append(clock() - t0)
+    out["linear_observation_p50_us"], out["linear_observation_p99_us"] = \
+        _percentiles_us(obs_ns[10:])
+    return out
+
+
 def _costs(seed: int) -> dict[str, float]:
     """Median per-call costs (us) of the hot paths, and the calibration fit time (ms)."""
     rng = np.random.default_rng(seed)
@@ -233,6 +290,7 @@ def _costs(seed: int) -> dict[str, float]:
         calibrate_stand(recs, cfg)
         ts.append(time.perf_counter() - t0)
     out["calibration_fit_30s_two_balls_ms"] = float(np.median(ts) * 1e3)
+    out.update(_per_field(seed))
     return out
 
 
@@ -280,7 +338,7 @@ def _print(res: dict[str, Any]) -> None:
           "RMS (mm):")
     for name, r in res["quadratic_drag_5s_rms_mm"].items():
         print(f"  {name:10s} " + "  ".join(f"{k} {v:.2f}" for k, v in r.items()))
-    print("cost (median):")
+    print("cost (median unless p50/p99 in the name):")
     for k, v in res["cost"].items():
         print(f"  {k:40s} {v:10.1f}")
     print(f"bench wall time {res['bench_wall_s']} s")

@@ -21,8 +21,8 @@ from swingstrike.estimation.linear import (
 from swingstrike.estimation.model import MotionModel, position_at
 from swingstrike.estimation.nonlinear import (
     NonlinearConfig,
+    NonlinearTrack,
     NotPhysical,
-    fit_nonlinear,
     nonlinear_model,
 )
 from swingstrike.estimation.pseudo import BallCalibration, CameraGeometry, PseudoConfig, PseudoMap
@@ -99,6 +99,7 @@ class _Ball:
         self.nonlinear = cfg.model_kind == "nonlinear"
         self.segment = self.fit.segment
         self.last_nonlinear_s = float("-inf")
+        self.track: NonlinearTrack | None = None   # the nonlinear fit, refined incrementally
 
     def restart(self, cfg: EstimatorConfig) -> None:
         self.fit.restart()
@@ -106,6 +107,7 @@ class _Ball:
 
     def new_segment(self, cfg: EstimatorConfig) -> None:
         self.model = None
+        self.track = None
         self.nonlinear = cfg.model_kind == "nonlinear"
         self.segment = self.fit.segment
 
@@ -250,18 +252,33 @@ class Estimator:
         if not b.nonlinear:
             return lin.model(b.index, b.cal.rest_x_m, b.cal.rest_y_m)
         prev = b.model
-        if (prev is not None and prev.kind == "nonlinear"
-                and t_s - b.last_nonlinear_s < cfg.nonlinear_min_interval_s):
-            return prev                       # still the current model: refit later
         try:
+            refined = self._refine(b, t_s)
+            if (prev is not None and prev.kind == "nonlinear"
+                    and t_s - b.last_nonlinear_s < cfg.nonlinear_min_interval_s):
+                return prev                   # still the current model: publish later
             b.last_nonlinear_s = t_s
-            return self._nonlinear(b, t_s)
+            return self._nonlinear(b, refined)
         except (NotPhysical, np.linalg.LinAlgError, FloatingPointError, ValueError):
+            b.track = None                    # start the nonlinear fit again next time
             self._counts["nonlinear_fallback"] += 1
             return lin.model(b.index, b.cal.rest_x_m, b.cal.rest_y_m)
 
-    def _nonlinear(self, b: _Ball, t_s: float) -> MotionModel:
+    def _refine(self, b: _Ball, t_s: float) -> NonlinearTrack:
+        """The ball's nonlinear track with the newest accepted measurement in it.
+
+        Started (a full Gauss-Newton fit of the recent window, warm-started from the
+        previous nonlinear model or the linear fit) when there is none, then refined in
+        O(1) per measurement (:class:`NonlinearTrack`).
+        """
         ncfg = self.config.nonlinear
+        track = b.track
+        t_m, dx, dy = b.fit.recent[-1]
+        if track is not None and t_m > track.head_s:
+            track.add(t_m, dx, dy)
+            return track
+        if track is not None and t_m == track.head_s:
+            return track
         data = [m for m in b.fit.recent if t_s - m[0] <= ncfg.window_s][-ncfg.max_points:]
         arr = np.asarray(data, dtype=float)
         prev = b.model
@@ -270,8 +287,14 @@ class Estimator:
             initial = propagate((x0, y0, vx0, vy0), t_s - prev.epoch_s, ncfg.step_s, b.pendulum)
         else:
             initial = b.fit.fit.state(t_s)
-        res = fit_nonlinear(arr[:, 0], arr[:, 1], arr[:, 2], t_s, initial, b.pendulum, ncfg)
+        b.track = track = NonlinearTrack(arr[:, 0], arr[:, 1], arr[:, 2], initial, b.pendulum,
+                                         ncfg)
+        return track
+
+    def _nonlinear(self, b: _Ball, track: NonlinearTrack) -> MotionModel:
+        res = track.result
         if not (np.all(np.isfinite(res.params)) and np.all(np.isfinite(res.covariance))):
             raise ValueError("nonlinear fit diverged")
-        return nonlinear_model(res, b.index, b.cal.rest_x_m, b.cal.rest_y_m, b.pendulum, ncfg,
-                               first_time_s=float(arr[0, 0]), last_time_s=float(arr[-1, 0]))
+        return nonlinear_model(res, b.index, b.cal.rest_x_m, b.cal.rest_y_m, b.pendulum,
+                               self.config.nonlinear, first_time_s=track.first_time_s,
+                               last_time_s=track.head_s)

@@ -13,8 +13,8 @@ from swingstrike.estimation.dynamics import PendulumParams, acceleration, consta
 KINDS = ("linear", "nonlinear")
 
 #: Seconds of trajectory table first built for the nonlinear kind (then it doubles as needed:
-#: the tracker's first look, one frame ahead, costs ~25 us; a 5 s planner query ~0.5 ms).
-_TABLE_BLOCK_S = 0.25
+#: the tracker's first look, two fields ahead, needs 3 nodes: ~10 us; a 5 s planner query ~0.5 ms).
+_TABLE_BLOCK_S = 0.1
 #: The table never grows beyond this many seconds either side of the epoch.
 _TABLE_LIMIT_S = 120.0
 

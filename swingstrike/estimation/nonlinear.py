@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from math import sqrt
+from typing import NamedTuple
 
 import numpy as np
 
@@ -31,6 +32,10 @@ class NonlinearConfig:
       to ~1e-4 relative, which only changes the path of the iteration, by e J-error x step;
       residuals always use step_s).
     prior_sigma_m, prior_weight: residual sigma prior, as in LinearFitConfig.
+    renew_m: :class:`NonlinearTrack` keeps its nominal trajectory while the Gauss-Newton
+      step from it (same size as tol_m's) stays below this: the step's second-order error
+      is then below renew_m^2 / l (0.5 um at 1 mm), far below the 0.3 mm noise, and the
+      trajectory is re-integrated through the window only every few seconds.
     """
 
     step_s: float = 0.04
@@ -43,6 +48,7 @@ class NonlinearConfig:
     jacobian_step_s: float = 0.12
     prior_sigma_m: float = 3e-4
     prior_weight: float = 2.0
+    renew_m: float = 1e-3
 
 
 @dataclass(frozen=True)
@@ -139,7 +145,26 @@ def fit_nonlinear(t_s: np.ndarray, dx_m: np.ndarray, dy_m: np.ndarray, epoch_s: 
     ``initial`` is typically the linear fit's state at the epoch.
     Raises :class:`NotPhysical` if a trajectory leaves the sphere.
     """
-    cfg = config or NonlinearConfig()
+    return _gauss_newton(t_s, dx_m, dy_m, epoch_s, initial, pendulum,
+                         config or NonlinearConfig())[0]
+
+
+class _Linearisation(NamedTuple):
+    """Where a Gauss-Newton fit stopped: the last base state, its residuals and the Jacobian.
+
+    base: the state at the epoch the last residuals were computed from (m, m/s);
+    residuals: (n, 2) d(t_i; base) - m_i; jacobian: (n, 2, 4) d d(t_i) / d p.
+    """
+
+    base: tuple[float, float, float, float]
+    residuals: np.ndarray
+    jacobian: np.ndarray
+
+
+def _gauss_newton(t_s: np.ndarray, dx_m: np.ndarray, dy_m: np.ndarray, epoch_s: float,
+                  initial: tuple[float, float, float, float], pendulum: PendulumParams,
+                  cfg: NonlinearConfig) -> tuple[NonlinearFitResult, _Linearisation]:
+    """:func:`fit_nonlinear`, also returning its last linearisation (for :class:`NonlinearTrack`)."""
     t = np.asarray(t_s, dtype=float)
     meas = np.stack([np.asarray(dx_m, dtype=float), np.asarray(dy_m, dtype=float)])
     n = t.size
@@ -156,6 +181,7 @@ def fit_nonlinear(t_s: np.ndarray, dx_m: np.ndarray, dy_m: np.ndarray, epoch_s: 
     it = 0
     step = np.zeros(4)
     r = np.zeros(2 * n)
+    base = (float(p[0]), float(p[1]), float(p[2]), float(p[3]))
     for it in range(1, cfg.max_iterations + 1):
         base = (float(p[0]), float(p[1]), float(p[2]), float(p[3]))
         if J is None:
@@ -178,9 +204,179 @@ def fit_nonlinear(t_s: np.ndarray, dx_m: np.ndarray, dy_m: np.ndarray, epoch_s: 
     dof = max(2 * n - 4, 0)
     s2 = (rss + cfg.prior_weight * cfg.prior_sigma_m ** 2) / (dof + cfg.prior_weight)
     cov = s2 * np.linalg.inv(JtJ)
-    return NonlinearFitResult(params=p, covariance=cov, epoch_s=epoch_s,
-                              residual_rms_m=sqrt(rss / (2 * n)), n=n, iterations=it,
-                              converged=converged)
+    result = NonlinearFitResult(params=p, covariance=cov, epoch_s=epoch_s,
+                                residual_rms_m=sqrt(rss / (2 * n)), n=n, iterations=it,
+                                converged=converged)
+    # rows [x_1..x_n, y_1..y_n] -> per measurement (n, 2) and (n, 2, 4)
+    lin = _Linearisation(base, r.reshape(2, n).T.copy(),
+                         J.reshape(2, n, 4).transpose(1, 0, 2).copy())
+    return result, lin
+
+
+_STATE_ROWS = np.array([[[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]]])   # d position / d state
+
+
+class NonlinearTrack:
+    """The nonlinear fit refined incrementally: O(1) trajectory work per new measurement.
+
+    :func:`fit_nonlinear` re-integrates the whole window (5 trajectories, ~200 RK4 steps)
+    for every measurement. The track keeps what that fit ends with instead: the nominal
+    trajectory (its last Gauss-Newton base), each window measurement's nominal residual
+    r_i = d_nom(t_i) - m_i and its sensitivity J_i = d d(t_i) / d s(t_h) to the state s
+    at the head time t_h (the newest measurement, the published model's epoch). A new
+    measurement m at t:
+
+    1. the nominal and 4 perturbed trajectories (state + fd_step along each axis) advance
+       from t_h to t in RK4 steps of at most step_s: the nominal state at t and, by
+       forward differences, the transition matrix Phi = d s(t) / d s(t_h);
+    2. the old sensitivities become J_i Phi^-1 (to the state at t); the new measurement's
+       is [I 0] (its position is part of the state), its residual d_nom(t) - m;
+    3. measurements older than window_s, or beyond max_points, leave the window;
+    4. the Gauss-Newton step from the nominal, delta = -(J^T J)^-1 J^T r: the estimate is
+       s_nom(t) + delta, its covariance sigma^2 (J^T J)^-1, as fit_nonlinear's.
+
+    This is the Gauss-Newton step of fit_nonlinear on the same window and base. When the
+    step's size (fit_nonlinear's test) reaches renew_m the linearisation is renewed:
+    the nominal becomes the estimate and is re-integrated back through the window (one
+    trajectory), J is kept (chord method: J only changes the path of the iteration, not
+    its fixed point), and the step is taken again, up to max_iterations times.
+    A smaller step leaves an error of about delta^2 / l (0.5 um at 1 mm).
+    Raises :class:`NotPhysical` if a trajectory leaves the sphere (then start again).
+    """
+
+    def __init__(self, t_s: np.ndarray, dx_m: np.ndarray, dy_m: np.ndarray,
+                 initial: tuple[float, float, float, float], pendulum: PendulumParams,
+                 config: NonlinearConfig | None = None) -> None:
+        """Start from a full fit of the window (t_s increasing), epoch at its newest time."""
+        self.config = cfg = config or NonlinearConfig()
+        self.pendulum = pendulum
+        self._consts = constants(pendulum)
+        t = np.asarray(t_s, dtype=float)
+        head = float(t[-1])
+        res, lin = _gauss_newton(t, dx_m, dy_m, head, initial, pendulum, cfg)
+        self.head_s = head
+        self._t: list[float] = t.tolist()                          # window times (s)
+        self._m: list[tuple[float, float]] = list(zip(np.asarray(dx_m, dtype=float).tolist(),
+                                                      np.asarray(dy_m, dtype=float).tolist()))
+        self._nominal = lin.base                   # nominal state at head_s
+        self._r = lin.residuals                    # (n, 2) nominal - measured (m)
+        self._J = lin.jacobian                     # (n, 2, 4) d position / d state at head_s
+        self._result = res
+
+    @property
+    def result(self) -> NonlinearFitResult:
+        """The current fit, epoch at the newest measurement."""
+        return self._result
+
+    @property
+    def first_time_s(self) -> float:
+        """Time of the oldest measurement in the window."""
+        return self._t[0]
+
+    def _advance(self, states: list[tuple[float, float, float, float]], duration_s: float
+                 ) -> list[tuple[float, float, float, float]]:
+        """Each state after ``duration_s`` (either sign), in equal RK4 steps <= step_s."""
+        n = max(1, int(abs(duration_s) / self.config.step_s + 0.999999))
+        h = duration_s / n
+        l2, g, ta, beta = self._consts
+        out = []
+        for x, y, vx, vy in states:
+            try:
+                for _ in range(n):
+                    x, y, vx, vy, _, _ = rk4_step(x, y, vx, vy, h, l2, g, ta, beta)
+                    if not x * x + y * y < l2:
+                        raise ValueError
+            except (ValueError, ZeroDivisionError, OverflowError):
+                raise NotPhysical(f"trajectory left the sphere of radius {sqrt(l2):.3f} m"
+                                  ) from None
+            out.append((x, y, vx, vy))
+        return out
+
+    def add(self, t_s: float, dx_m: float, dy_m: float) -> NonlinearFitResult:
+        """Add the measurement (t_s > head_s) and return the refined fit at epoch t_s."""
+        cfg = self.config
+        if not t_s > self.head_s:
+            raise ValueError(f"NonlinearTrack.add: t_s {t_s} is not after {self.head_s}")
+        d = cfg.fd_step
+        s0 = self._nominal
+        starts = [s0] + [tuple(s0[k] + (d if k == i else 0.0) for k in range(4))
+                         for i in range(4)]
+        ends = self._advance(starts, t_s - self.head_s)   # type: ignore[arg-type]
+        nom = ends[0]
+        phi = (np.array(ends[1:]) - nom).T * (1.0 / d)   # phi[:, k] = d s(t) / d s_k(t_h)
+        J = self._J @ np.linalg.inv(phi)
+        # the window: within window_s of t_s, at most max_points with the new one
+        t = self._t
+        keep = max(0, len(t) + 1 - cfg.max_points)
+        while keep < len(t) and t_s - t[keep] > cfg.window_s:
+            keep += 1
+        self._J = np.concatenate([J[keep:], _STATE_ROWS])
+        self._r = np.concatenate([self._r[keep:], [[nom[0] - dx_m, nom[1] - dy_m]]])
+        del t[:keep], self._m[:keep]
+        t.append(t_s)
+        self._m.append((dx_m, dy_m))
+        self.head_s = t_s
+        self._nominal = nom
+        self._solve()
+        return self._result
+
+    def _renominalise(self, state: tuple[float, float, float, float]) -> None:
+        """Make the trajectory through ``state`` at head_s the nominal: residuals along it.
+
+        One trajectory, integrated back through the window's measurement times (RK4 steps
+        <= step_s between consecutive ones).
+        """
+        times = self._t
+        step_s = self.config.step_s
+        l2, g, ta, beta = self._consts
+        x, y, vx, vy = state
+        pos = [(x, y)]
+        try:
+            for k in range(len(times) - 2, -1, -1):
+                gap = times[k] - times[k + 1]                 # < 0: backwards
+                n = max(1, int(-gap / step_s + 0.999999))
+                h = gap / n
+                for _ in range(n):
+                    x, y, vx, vy, _, _ = rk4_step(x, y, vx, vy, h, l2, g, ta, beta)
+                if not x * x + y * y < l2:
+                    raise ValueError
+                pos.append((x, y))
+        except (ValueError, ZeroDivisionError, OverflowError):
+            raise NotPhysical(f"trajectory left the sphere of radius {sqrt(l2):.3f} m") from None
+        pos.reverse()
+        self._r = np.array(pos) - np.array(self._m)
+        self._nominal = state
+
+    def _solve(self) -> None:
+        cfg = self.config
+        n = len(self._t)
+        span = (self._t[-1] - self._t[0]) or cfg.step_s
+        Jf = self._J.reshape(-1, 4)
+        cov_unit = np.linalg.inv(Jf.T @ Jf)              # (J^T J)^-1
+        Jt = Jf.T
+        converged = False
+        it = 0
+        for it in range(1, cfg.max_iterations + 1):
+            rf = self._r.reshape(-1)
+            g = Jt @ rf
+            step = (cov_unit @ -g).tolist()
+            size = abs(step[0]) + abs(step[1]) + (abs(step[2]) + abs(step[3])) * span
+            if size < cfg.renew_m:
+                converged = True
+                break
+            if it < cfg.max_iterations:   # step too large for the linearisation: renew it
+                s = self._nominal
+                self._renominalise((s[0] + step[0], s[1] + step[1],
+                                    s[2] + step[2], s[3] + step[3]))
+        # RSS at nominal + step, to first order: |r + J step|^2 = r.r + step.g (J^T J step = -g)
+        rss = max(float(rf @ rf) + float(g @ step), 0.0)
+        dof = max(2 * n - 4, 0)
+        s2 = (rss + cfg.prior_weight * cfg.prior_sigma_m ** 2) / (dof + cfg.prior_weight)
+        s = self._nominal
+        self._result = NonlinearFitResult(
+            params=np.array((s[0] + step[0], s[1] + step[1], s[2] + step[2], s[3] + step[3])),
+            covariance=s2 * cov_unit, epoch_s=self.head_s, residual_rms_m=sqrt(rss / (2 * n)),
+            n=n, iterations=it, converged=converged)
 
 
 def nonlinear_model(fit: NonlinearFitResult, ball: int, rest_x_m: float, rest_y_m: float,

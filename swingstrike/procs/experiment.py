@@ -5,10 +5,11 @@ initial conditions and every pipeline process start afresh; the pipeline observe
 and strikes on its own; this process (an evaluation process: it reads ss/sim/truth) judges
 the outcome from the simulator's impact events, prints the trial's timeline and publishes
 an ss/experiment/outcome. After the last trial it writes the summary and exits, which ends
-the run. It also measures how far the stand's truth arrives behind real time: a trial where
-the simulated stand fell more than 50 ms behind (a loaded machine) is counted apart in the
-summary ("trials_sim_behind", and the success over the trials that kept real time), since
-the pipeline then struck at a stalled world.
+the run. The stand reports in every truth message how late its world's outputs went out
+(``world_lag_max_s``); a trial during which the world was more than ``WORLD_LATE_S`` (5 ms)
+behind real time is void: it never counts as a success (failure mode "void: world behind
+real time"), since the pipeline then acted on a stalled world. The summary counts them
+("trials_world_late") and gives the worst lag of the campaign.
 
 params: operation ("target" | "ball" | "combo"), trials (10), seed (1), trial_timeout_s
 (15), verdict_after_strike_s (4: a strike that has not succeeded by then has failed),
@@ -35,15 +36,16 @@ from swingstrike.msgs.planning_pb2 import Operation
 from swingstrike.runtime import topics
 from swingstrike.runtime.node import Node
 from swingstrike.runtime.process import process_main
+from swingstrike.sim import WORLD_LATE_S
+from swingstrike.sim.config import load_stand_config
 from swingstrike.wire import model_from_msg
 
 OPS = {"target": Operation.OPERATION_TARGET, "ball": Operation.OPERATION_BALL,
        "combo": Operation.OPERATION_COMBO}
 RELIABLE_SIGMA_M = 0.003   # "reliable prediction": 1-sigma at +5 s under 3 mm
-#: A trial during which the simulated stand's truth arrived this much later than its own
-#: time (s) did not run in real time (the machine was loaded): it is counted as "sim behind"
-#: in the summary, beside the overall rate, since the pipeline then saw a stalled world.
-SIM_BEHIND_S = 0.05
+#: A trial during which the simulated world sent an output this much after its due time (s)
+#: did not run in real time: it is void (never a success) and counted in the summary.
+SIM_BEHIND_S = WORLD_LATE_S
 
 
 @dataclass
@@ -64,7 +66,7 @@ class Trial:
     strike_time_error_s: float | None = None
     strike_position_error_m: float | None = None
     last_refusal: str = ""
-    sim_lag_max_s: float = 0.0      # largest delay of the stand's truth behind real time
+    sim_lag_max_s: float = 0.0      # worst lag of the simulated world behind real time (s)
     events: list[str] = field(default_factory=list)
 
 
@@ -86,6 +88,8 @@ class Experiment:
         self.hang_delay_s = float(params.get("hang_delay_s", 0.1))
         self.verdict_s = float(params.get("verdict_after_strike_s", 4.0))
         self.summary_path = Path(params["summary"]) if params.get("summary") else None
+        # evaluation may read the simulated world's description (the ball's true radius)
+        self.ball_radius_m = load_stand_config(None).balls[0].radius_m
         self.cmd_pub = node.publisher(topics.COMMAND, ExperimentCommand)
         self.out_pub = node.publisher(topics.OUTCOME, ExperimentOutcome)
         node.subscribe(topics.TRUTH, SimTruth, self.on_truth)
@@ -134,6 +138,10 @@ class Experiment:
         tr = self.current
         if tr is None or self.t_done is not None:
             return
+        if tr.sim_lag_max_s > SIM_BEHIND_S:
+            success = False
+            mode = (f"void: world behind real time ({tr.sim_lag_max_s * 1e3:.0f} ms)"
+                    + (f", else {mode}" if mode else ", else a success"))
         tr.success = success
         tr.failure_mode = "" if success else mode
         tr.outcome_s = time.monotonic() - self.t_reset
@@ -229,7 +237,7 @@ class Experiment:
         tr = self.current
         if tr is None or self.t_done is not None or truth.trial != tr.index:
             return                      # the stand has not taken this trial's reset yet
-        tr.sim_lag_max_s = max(tr.sim_lag_max_s, (time.monotonic_ns() - truth.t_ns) * 1e-9)
+        tr.sim_lag_max_s = max(tr.sim_lag_max_s, truth.world_lag_max_s)
         for ev in truth.events:
             tr.events.append(f"{ev.t_s - self.t_reset:.3f} {ev.kind} {ev.bodies}")
             bodies = ev.bodies.split("-")
@@ -246,9 +254,13 @@ class Experiment:
                     if self.plan is not None:
                         tr.strike_time_error_s = ev.t_s - self.plan.strike_time_s
                         ip = self.plan.impact_point
-                        b = truth.balls[0].position
+                        # ball 1's centre at the contact: the contact point on the racket
+                        # plus one radius along the contact normal (racket -> ball)
+                        r = self.ball_radius_m
+                        b = (ev.point.x + r * ev.normal.x, ev.point.y + r * ev.normal.y,
+                             ev.point.z + r * ev.normal.z)
                         tr.strike_position_error_m = float(np.linalg.norm(
-                            [b.x - ip.x, b.y - ip.y, b.z - ip.z]))
+                            [b[0] - ip.x, b[1] - ip.y, b[2] - ip.z]))
             elif ev.kind == "ball-ball" and self.racket_hit_t is not None:
                 self.ball_ball = True
                 if self.operation == "ball":
@@ -288,22 +300,24 @@ class Experiment:
             return {"n": len(a), "mean": float(a.mean()), "std": float(a.std()),
                     "p50": float(np.median(a)), "max_abs": float(np.abs(a).max())}
 
-        real_time = [t for t in done if t.sim_lag_max_s <= SIM_BEHIND_S]
+        lags = [t.sim_lag_max_s for t in done]
         return {"operation": self.operation, "trials": len(done), "successes": len(succ),
                 "success_rate": len(succ) / len(done) if done else 0.0,
                 "failures_by_mode": modes, "seed": self.seed,
-                "trials_sim_behind": len(done) - len(real_time),
-                "successes_in_real_time": sum(t.success for t in real_time),
-                "trials_in_real_time": len(real_time),
+                "trials_world_late": sum(lag > SIM_BEHIND_S for lag in lags),
+                "world_lag_max_s": max(lags, default=0.0),
                 "strike_time_error_s": stats(te), "strike_position_error_m": stats(pe),
                 "per_trial": [asdict(t) for t in done]}
 
     def write_summary(self) -> None:
         s = self.summary()
-        self.node.log("info", f"{s['operation']}: {s['successes']}/{s['trials']} succeeded "
-                              f"({100 * s['success_rate']:.0f}%); failures {s['failures_by_mode']}; "
-                              f"{s['successes_in_real_time']}/{s['trials_in_real_time']} of the "
-                              f"trials where the simulated stand kept real time")
+        late = s["trials_world_late"]
+        self.node.log("error" if late else "info",
+                      f"{s['operation']}: {s['successes']}/{s['trials']} succeeded "
+                      f"({100 * s['success_rate']:.0f}%); failures {s['failures_by_mode']}; "
+                      f"simulated world at worst {s['world_lag_max_s'] * 1e3:.1f} ms behind real "
+                      f"time" + (f", {late} trial(s) VOID because it fell behind by more than "
+                                 f"{SIM_BEHIND_S * 1e3:.0f} ms" if late else ""))
         if self.summary_path is not None:
             self.summary_path.parent.mkdir(parents=True, exist_ok=True)
             self.summary_path.write_text(json.dumps(s, indent=2))

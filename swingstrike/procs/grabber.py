@@ -7,6 +7,11 @@ balls away) make the background image, served on the queryable ss/camera/NAME/ba
 and saved beside the run's log so a restarted grabber serves the same one; a stored
 ``background_image`` can be given instead.
 
+Cost: a field is 94.5 KB (350 x 270). The published Frame is serialised as its header and
+encoding followed by the pixel bytes (``frame_payload``: the same bytes SerializeToString
+gives), so the pixels are copied once into the payload instead of into an array's bytes,
+a new Frame and its serialisation in turn.
+
 params: camera ("cam0"), source ("sim" | "opencv"), width, height (0 = take the first
 field's size), background_frames (8), background_image (path), and for opencv: device,
 rate_hz, exposure_s, loop, retry_s, max_retries.
@@ -30,8 +35,21 @@ from swingstrike.runtime import topics
 from swingstrike.runtime.bus import encoding_of
 from swingstrike.runtime.node import Node
 from swingstrike.runtime.process import process_main
+from swingstrike.wire import varint
 
 SOURCES = ("sim", "opencv")
+
+_FRAME_DATA_TAG = b"\x1a"   # Frame.data: field 3, wire type 2 (length-delimited)
+
+
+def frame_payload(header: FrameHeader, encoding: str, pixels: bytes | memoryview) -> bytes:
+    """The serialised swingstrike.Frame(header, encoding, data=pixels), byte for byte what
+    ``Frame.SerializeToString()`` gives (fields in number order, data last), without
+    copying the pixels into a message first."""
+    head = Frame(header=header, encoding=encoding).SerializeToString()
+    if not len(pixels):
+        return head                    # proto3 leaves an empty bytes field out
+    return b"".join((head, _FRAME_DATA_TAG, varint(len(pixels)), pixels))
 
 
 class Grabber:
@@ -100,6 +118,11 @@ class Grabber:
         img = np.frombuffer(frame.data, dtype=np.uint8).reshape(h.height, h.width)
         self.deliver(img, h.exposure_ns)
 
+    @staticmethod
+    def _pixels(grey: np.ndarray) -> memoryview | bytes:
+        """The field's bytes, row-major: a view when the array already is (no copy)."""
+        return memoryview(grey).cast("B") if grey.flags.c_contiguous else grey.tobytes()
+
     def deliver(self, image: np.ndarray, exposure_ns: int) -> None:
         """Validate one field from the source and publish it (any thread)."""
         t0 = time.monotonic_ns()
@@ -135,8 +158,7 @@ class Grabber:
                                  source=self.source_name, width=self.width, height=self.height,
                                  dropped=self.node.dropped, background=is_bg)
             self.seq += 1
-            msg = Frame(header=header, encoding="mono8", data=grey.tobytes())
-            self.pub.put(msg, exposure_ns)
+            self.pub.put_bytes(frame_payload(header, "mono8", self._pixels(grey)), exposure_ns)
             self.node.note_processing(time.monotonic_ns() - t0, exposure_ns)
 
     def _on_background_query(self, query: zenoh.Query) -> None:

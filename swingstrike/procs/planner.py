@@ -13,9 +13,16 @@ remembered as too late and the next call plans the next one. With ``clock = "dat
 ``swingstrike replay --replace`` uses) it plans from the estimate's own time only, so a
 replayed log plans the same as the run.
 
+Arm state: the planner times the approach from where the arm rests, so it looks at every
+arm state (100 Hz) for the newest one at rest. Those states wait in a zenoh ring buffer
+(``ARM_STATE_BUFFER`` of them, the newest kept) and are read in a batch before each plan
+and every ``arm_state_poll_s``; through the Node each of them would wake the main loop and
+be decoded on its own, which cost most of the planner's CPU while it only observed.
+
 params: operation ("" = wait for an experiment command; or "target" | "ball" | "combo"),
 stand (stand TOML, default the packaged one), margin_s, horizon_s, target_arrival_speed_m_s
-(the speed the struck ball should still have at the target, m/s), clock ("live" | "data").
+(the speed the struck ball should still have at the target, m/s), clock ("live" | "data"),
+arm_state_poll_s (0.1: how often buffered arm states are read when no estimate comes).
 """
 
 from __future__ import annotations
@@ -36,6 +43,7 @@ from swingstrike.msgs.planning_pb2 import Operation
 from swingstrike.planning.geometry import ImpactConfig, StandGeometry
 from swingstrike.planning.planner import Plan, PlannerConfig, Refusal, RefusalReason, StrikePlanner
 from swingstrike.runtime import topics
+from swingstrike.runtime.bus import decode
 from swingstrike.runtime.node import Node
 from swingstrike.runtime.process import process_main
 from swingstrike.sim.config import load_stand_config
@@ -44,6 +52,10 @@ from swingstrike.wire import model_from_msg, trial_start_ns
 OP_NAMES = {Operation.OPERATION_TARGET: "target", Operation.OPERATION_BALL: "ball",
             Operation.OPERATION_COMBO: "combo"}
 OP_CODES = {v: k for k, v in OP_NAMES.items()}
+
+ARM_STATE_BUFFER = 64      # arm states kept between reads: 0.64 s at the arm's 100 Hz
+ARM_STATE_POLL_S = 0.1     # read them at least this often (s), planning or not
+AT_REST_RAD_S = 1e-3       # |dq| below this counts as at rest (rad/s)
 
 
 def _vec(out: Any, v: Any) -> None:
@@ -99,7 +111,9 @@ class PlannerProcess:
         self.pub = node.publisher(topics.PLAN, StrikePlan,
                                   priority=zenoh.Priority.INTERACTIVE_HIGH, express=True)
         node.subscribe(topics.COMMAND, ExperimentCommand, self.on_command)
-        node.subscribe(topics.ARM_STATE, ArmState, self.on_arm, keep="latest")
+        self._arm_states: zenoh.Subscriber | None = node.session.declare_subscriber(
+            topics.ARM_STATE, zenoh.handlers.RingChannel(ARM_STATE_BUFFER))
+        node.every(float(params.get("arm_state_poll_s", ARM_STATE_POLL_S)), self.read_arm_states)
         node.subscribe(topics.MOTION, MotionEstimate, self.on_motion, keep="latest",
                        time_of=lambda m: m.t_ns)
         node.status = "waiting for an operation" if self.operation is None else "ok"
@@ -116,17 +130,35 @@ class PlannerProcess:
         self.reset_ns = trial_start_ns(cmd)
         self.node.status = f"trial {cmd.trial}: {op}"
 
+    def read_arm_states(self) -> None:
+        """Hand every arm state buffered since the last read to on_arm, oldest first."""
+        if self._arm_states is None:
+            return
+        while (sample := self._arm_states.try_recv()) is not None:
+            try:
+                self.on_arm(decode(sample, ArmState))
+            except ValueError as exc:       # MalformedMessage is a ValueError too
+                self.node.reject(topics.ARM_STATE, str(exc))
+
     def on_arm(self, state: ArmState) -> None:
-        q = np.asarray(state.q, dtype=float)
-        dq = np.asarray(state.dq, dtype=float)
-        if q.shape != (6,) or not np.all(np.isfinite(q)):
+        # checked on the message's floats, without arrays: this runs for every arm state
+        q, dq = state.q, state.dq
+        if len(q) != 6 or not all(map(math.isfinite, q)):
             raise ValueError("arm state is not 6 finite joint angles")
         # the planner times the approach from rest: take the pose the arm rests in
-        if self.q_current is None or (dq.shape == (6,) and np.linalg.norm(dq) < 1e-3):
-            self.q_current = q
+        if self.q_current is None or (len(dq) == 6 and math.hypot(*dq) < AT_REST_RAD_S):
+            self.q_current = np.array(q, dtype=float)
+
+    def close(self) -> None:
+        if self._arm_states is not None:
+            self._arm_states.undeclare()
+            self._arm_states = None
 
     def on_motion(self, est: MotionEstimate) -> None:
-        if self.operation is None or self.done or self.q_current is None:
+        if self.operation is None or self.done:
+            return
+        self.read_arm_states()              # plan from the newest pose at rest
+        if self.q_current is None:
             return
         if est.t_ns < getattr(self, "reset_ns", 0):
             return

@@ -3,29 +3,49 @@
 MCAP topics are the zenoh keys; each channel's schema is the protobuf FileDescriptorSet of
 the message type the sample's encoding names, so the file decodes on its own. log_time is
 the receive time, publish_time the data's own time (from the sample's attachment), both on
-the stand's monotonic clock in ns. Chunked, zstd-compressed, CRCs on, flushed every
-``flush_period_s`` (so a crash loses at most that much), finalised with its summary on stop.
+the stand's monotonic clock in ns. Chunked, zstd-compressed (level ``zstd_level``, 1 by
+default), CRCs on, flushed every ``flush_period_s`` (so a crash loses at most that much),
+finalised with its summary on stop. Every payload is parsed once with the type its
+encoding names, so a log holds only valid messages; a sample that is not is rejected.
 
-Camera fields (swingstrike.Frame on ss/camera/NAME/frames) are also written, for Foxglove,
-as foxglove.RawImage (``images = "raw"``) or JPEG foxglove.CompressedImage
-(``images = "compressed"``, smaller) on ss/camera/NAME/image, with the same timestamps as the
-tracker's annotations; ``images = "none"`` keeps only the bus record.
+Each camera field's pixels are written once. With ``images = "raw"`` (the default) a
+field on ss/camera/NAME/frames (swingstrike.Frame, mono8) is written as two messages with
+the same log_time and publish_time, in this order:
+
+1. ss/camera/NAME/image: foxglove.RawImage (mono8, stamped with the exposure time), which
+   holds the pixels, for Foxglove's Image panel;
+2. ss/camera/NAME/frames: the swingstrike.Frame with its header and encoding but an empty
+   ``data`` (header-only).
+
+The log-reading side (``swingstrike.tools.logs.restore_frames``, used by replay,
+``--replace`` and ``log render``) puts the image's pixels back into the frame, which gives
+the grabber's Frame byte for byte. The simulated stand's camera cable
+(ss/sim/camera/NAME, a swingstrike.Frame) carries the same pixels as the grabber's frames,
+so it is always recorded header-only: its header (exposure_ns, published_ns) measures the
+simulated world's lag; its pixels are those of the grabber's frame of that exposure (a run
+without a grabber records no pixels). With ``images = "compressed"`` the image is a JPEG
+foxglove.CompressedImage (smaller, lossy), so the frames keep their pixels; with
+``images = "none"`` there is no image topic and the frames keep their pixels.
 
 params: flush_period_s (0.5), chunk_bytes (4 MiB), compression ("zstd" | "lz4" | "none"),
-images ("raw" | "compressed" | "none"), jpeg_quality (90), exclude (list of key prefixes
-not to record).
+zstd_level (1: as small as level 3 on camera fields, at a seventh of its CPU), images
+("raw" | "compressed" | "none"), jpeg_quality (90), exclude (list of key prefixes not to
+record).
 """
 
 from __future__ import annotations
 
+import struct
 import sys
-import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import cv2
+import mcap.writer
 import numpy as np
 import zenoh
+import zstandard
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 from google.protobuf.message import DecodeError, Message
@@ -35,22 +55,53 @@ from mcap.writer import CompressionType, Writer
 from swingstrike import __version__
 from swingstrike.msgs import Frame, UnknownSchema, file_descriptor_set, message_class
 from swingstrike.runtime import topics
-from swingstrike.runtime.bus import data_time_ns, schema_of
 from swingstrike.runtime.node import Node
 from swingstrike.runtime.process import process_main
 
 COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                "none": CompressionType.NONE}
+DEFAULT_ZSTD_LEVEL = 1
+IMAGE_MODES = ("raw", "compressed", "none")
+FRAME_SCHEMA = Frame.DESCRIPTOR.full_name
+SIM_CAMERA_PREFIX = topics.SIM_CAMERA.format(camera="")
+_TIME = struct.Struct("<q")   # the data time in a sample's attachment (swingstrike.runtime.bus)
+_PROTOBUF = "application/protobuf;"
+
+
+class _ZstdAtLevel:
+    """What ``mcap.writer`` calls as ``zstandard.compress``, at a chosen level.
+
+    mcap 1.6's Writer has no compression level and uses zstd's default, 3: on camera fields
+    (sensor noise) that costs ~2.6 ms of CPU per 350x270 field, level 1 ~0.35 ms for a
+    slightly better ratio (1.9). The recorder is a process of its own, so it sets the level
+    for its writer module once.
+    """
+
+    def __init__(self, level: int) -> None:
+        self.level = level
+        self.compress = zstandard.ZstdCompressor(level=level).compress
+
+
+def set_zstd_level(level: int) -> None:
+    """Make every mcap Writer of this process compress its zstd chunks at ``level``."""
+    if not 1 <= level <= 22:
+        raise ValueError(f"zstd_level must be 1..22, got {level}")
+    current = mcap.writer.zstandard
+    if not (isinstance(current, _ZstdAtLevel) and current.level == level):
+        mcap.writer.zstandard = _ZstdAtLevel(level)  # type: ignore[assignment]
 
 
 class Recorder:
     """Writes samples to an MCAP file; one channel per (topic, schema)."""
 
     def __init__(self, path: Path, *, chunk_bytes: int = 4 << 20,
-                 compression: str = "zstd", metadata: dict[str, str] | None = None) -> None:
+                 compression: str = "zstd", zstd_level: int = DEFAULT_ZSTD_LEVEL,
+                 metadata: dict[str, str] | None = None) -> None:
         if compression not in COMPRESSION:
             raise ValueError(f"compression must be one of {', '.join(COMPRESSION)}, "
                              f"got {compression!r}")
+        if compression == "zstd":
+            set_zstd_level(zstd_level)
         path.parent.mkdir(parents=True, exist_ok=True)
         self.path = path
         self._file = path.open("wb")
@@ -82,12 +133,15 @@ class Recorder:
             cid = self._writer.register_channel(topic=topic, message_encoding="protobuf",
                                                 schema_id=sid)
             self._channels[key] = cid
+            self._seq[cid] = 0
         return cid
 
     def write(self, topic: str, schema: str, payload: bytes, log_time_ns: int,
               publish_time_ns: int) -> None:
-        cid = self.channel(topic, schema)
-        seq = self._seq.get(cid, 0)
+        cid = self._channels.get((topic, schema))
+        if cid is None:
+            cid = self.channel(topic, schema)
+        seq = self._seq[cid]
         self._seq[cid] = seq + 1
         self._writer.add_message(channel_id=cid, log_time=log_time_ns, data=payload,
                                  publish_time=publish_time_ns, sequence=seq)
@@ -100,9 +154,6 @@ class Recorder:
     def close(self) -> None:
         self._writer.finish()
         self._file.close()
-
-
-IMAGE_MODES = ("raw", "compressed", "none")
 
 
 def frame_image(frame: Frame, mode: str, jpeg_quality: int = 90) -> Message:
@@ -120,48 +171,123 @@ def frame_image(frame: Frame, mode: str, jpeg_quality: int = 90) -> Message:
                            format="jpeg")
 
 
+def image_topic_for(frames_topic: str) -> str:
+    """ss/camera/NAME/frames -> ss/camera/NAME/image."""
+    return frames_topic[: -len("frames")] + "image"
+
+
+def is_frames_topic(topic: str) -> bool:
+    """A grabber's frames (ss/camera/NAME/frames), whose fields get a Foxglove image."""
+    return topic.endswith("/frames")
+
+
+def is_sim_camera_topic(topic: str) -> bool:
+    """The simulated stand's camera cable (ss/sim/camera/NAME): recorded header-only."""
+    return topic.startswith(SIM_CAMERA_PREFIX)
+
+
+class SampleRecorder:
+    """What the recorder does with one sample (see module docstring); no zenoh in it, so tests
+    drive it directly with ``record(topic, encoding, payload, received_ns, data_ns)``."""
+
+    def __init__(self, rec: Recorder, *, images: str = "raw", jpeg_quality: int = 90,
+                 exclude: tuple[str, ...] = ()) -> None:
+        if images not in IMAGE_MODES:
+            raise ValueError(f"images must be one of {', '.join(IMAGE_MODES)}, got {images!r}")
+        self.rec = rec
+        self.images = images
+        self.jpeg_quality = jpeg_quality
+        self.exclude = exclude
+        # per encoding string: (schema name, message class), or the reason it is not recordable
+        self._types: dict[str, tuple[str, type[Message]] | str] = {}
+
+    def _type_of(self, encoding: str) -> tuple[str, type[Message]] | str:
+        found = self._types.get(encoding)
+        if found is None:
+            schema = encoding[len(_PROTOBUF):] if encoding.startswith(_PROTOBUF) else ""
+            if not schema:
+                found = f"sample without a protobuf schema (encoding {encoding!r})"
+            else:
+                try:
+                    found = (schema, message_class(schema))
+                except UnknownSchema as exc:
+                    found = str(exc)
+            self._types[encoding] = found
+        return found
+
+    def record(self, topic: str, encoding: str, payload: bytes, received_ns: int,
+               data_ns: int) -> None:
+        """Validate and write one sample; ValueError (a rejection) when it is not recordable."""
+        if self.exclude and topic.startswith(self.exclude):
+            return
+        found = self._type_of(encoding)
+        if isinstance(found, str):
+            raise ValueError(f"{topic}: {found}; not recorded")
+        schema, cls = found
+        try:
+            msg = cls.FromString(payload)  # a log holds only valid messages
+        except DecodeError as exc:
+            raise ValueError(f"{topic}: payload is not a valid {schema} ({exc}); "
+                             "not recorded") from None
+        if schema == FRAME_SCHEMA:
+            payload = self._frame(topic, msg, payload, received_ns, data_ns)  # type: ignore[arg-type]
+        self.rec.write(topic, schema, payload, received_ns, data_ns)
+
+    def _frame(self, topic: str, frame: Frame, payload: bytes, received_ns: int,
+               data_ns: int) -> bytes:
+        """The Frame payload to write (header-only when its pixels are written elsewhere);
+        writes the Foxglove image first."""
+        if is_sim_camera_topic(topic):
+            return _header_only(frame) if frame.data else payload
+        if self.images == "none" or not is_frames_topic(topic):
+            return payload
+        h = frame.header
+        if frame.encoding != "mono8" or h.width * h.height == 0 or len(frame.data) != h.width * h.height:
+            return payload
+        img = frame_image(frame, self.images, self.jpeg_quality)
+        self.rec.write(image_topic_for(topic), img.DESCRIPTOR.full_name,
+                       img.SerializeToString(), received_ns, data_ns)
+        return _header_only(frame) if self.images == "raw" else payload
+
+
+def _header_only(frame: Frame) -> bytes:
+    """A Frame's bytes without its pixels (header and encoding kept)."""
+    frame.ClearField("data")
+    return frame.SerializeToString()
+
+
 EVALUATION = True   # reads the simulator's truth: evaluation, not pipeline
+
+
+def sample_handler(samples: SampleRecorder) -> Callable[[zenoh.Sample, int], None]:
+    """The raw zenoh subscription handler: the sample's key, encoding, payload and data time."""
+    unpack = _TIME.unpack
+    size = _TIME.size
+
+    def on_sample(sample: zenoh.Sample, received_ns: int) -> None:
+        att = sample.attachment
+        raw = att.to_bytes() if att is not None else b""
+        data_ns = unpack(raw)[0] if len(raw) == size else received_ns
+        samples.record(str(sample.key_expr), str(sample.encoding), sample.payload.to_bytes(),
+                       received_ns, data_ns)
+
+    return on_sample
 
 
 def setup(node: Node, params: dict[str, Any]) -> Recorder:
     path = Path(node.run_dir) / f"{node.run_id}.mcap"
     rec = Recorder(path, chunk_bytes=int(params.get("chunk_bytes", 4 << 20)),
                    compression=str(params.get("compression", "zstd")),
+                   zstd_level=int(params.get("zstd_level", DEFAULT_ZSTD_LEVEL)),
                    metadata={"run_id": node.run_id, "clock": "monotonic_ns",
                              "launch": str(getattr(node, "launch").path)})
-    exclude = tuple(params.get("exclude", []))
-    images = str(params.get("images", "raw"))
-    if images not in IMAGE_MODES:
-        raise ValueError(f"images must be one of {', '.join(IMAGE_MODES)}, got {images!r}")
-    quality = int(params.get("jpeg_quality", 90))
-    frame_schema = Frame.DESCRIPTOR.full_name
-
-    def on_sample(sample: zenoh.Sample, received_ns: int) -> None:
-        topic = str(sample.key_expr)
-        if exclude and topic.startswith(exclude):
-            return
-        schema = schema_of(sample)
-        if not schema:
-            raise ValueError(f"{topic}: sample without a protobuf schema "
-                             f"(encoding {str(sample.encoding)!r}); not recorded")
-        payload = sample.payload.to_bytes()
-        try:
-            msg = message_class(schema).FromString(payload)  # a log holds only valid messages
-        except UnknownSchema as exc:
-            raise ValueError(f"{topic}: {exc}; not recorded") from None
-        except DecodeError as exc:
-            raise ValueError(f"{topic}: payload is not a valid {schema} ({exc}); "
-                             "not recorded") from None
-        data_ns = data_time_ns(sample) or received_ns
-        rec.write(topic, schema, payload, received_ns, data_ns)
-        if images != "none" and schema == frame_schema and topic.endswith("/frames"):
-            frame = msg
-            if frame.encoding == "mono8" and len(frame.data) == frame.header.width * frame.header.height:
-                img = frame_image(frame, images, quality)
-                rec.write(topic[: -len("frames")] + "image", img.DESCRIPTOR.full_name,
-                          img.SerializeToString(), received_ns, data_ns)
-
-    node.subscribe(topics.ALL, object, on_sample, raw=True, maxlen=100_000)  # type: ignore[arg-type]
+    samples = SampleRecorder(rec, images=str(params.get("images", "raw")),
+                             jpeg_quality=int(params.get("jpeg_quality", 90)),
+                             exclude=tuple(params.get("exclude", [])))
+    # every sample is stamped on receipt; they are written in batches when the loop next
+    # wakes (at most IDLE_WAKE_S later), not one main-loop wake per sample
+    node.subscribe(topics.ALL, object, sample_handler(samples), raw=True,  # type: ignore[arg-type]
+                   maxlen=100_000, wake=False)
     node.every(float(params.get("flush_period_s", 0.5)), rec.flush)
     node.log("info", f"recording to {path}")
     return rec

@@ -13,12 +13,15 @@ from its seed. At start the stand hangs the balls (a trial of ``operation``, def
 background alone.
 
 params: stand (path to a stand TOML, default the packaged one), camera ("cam0"), seed (1),
-operation ("free"), balls_hung_after_s (1.0), truth_rate_hz (100), field_rate_hz (override
-the camera's), strings (true: draw the strings).
+operation ("free"), balls_hung_after_s (1.0), truth_rate_hz (25), field_rate_hz (override
+the camera's), strings (true: draw the strings), lookahead_s (0.015: how far ahead of the
+clock the world is computed, so that rendering a field never makes it late; capped at the
+arm's command latency).
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 import sys
 import time
@@ -44,10 +47,19 @@ from swingstrike.msgs.planning_pb2 import Operation
 from swingstrike.runtime import topics
 from swingstrike.runtime.node import Node
 from swingstrike.runtime.process import process_main
+from swingstrike.sim import WORLD_LATE_S
 from swingstrike.sim.camera import Camera, CameraConfig
 from swingstrike.sim.config import StandConfig, load_stand_config
 from swingstrike.sim.trial import draw_trial
 from swingstrike.sim.world import World
+
+LATE_STATUS_HOLD_S = 10.0   # the heartbeat status says "behind" this long after a late output
+MAX_STEPS_PER_TICK = 200    # physics steps caught up in one call at most (then it jumps)
+LOOKAHEAD_S = 0.015         # the world is computed this far ahead of the clock (s)
+FLUSH_EARLY_S = 0.0         # an output goes out once its due instant has come, never before
+COARSE_STEPS = 5            # steps merged into one while no contact is possible (5 ms)
+CONTACT_CHECK_AHEAD = 20    # steps one "no contact possible" check covers (arm at rest)
+HISTORY_STEPS = 128         # recent physics steps kept for the camera's exposure samples
 
 OPERATIONS = {Operation.OPERATION_TARGET: "target", Operation.OPERATION_BALL: "ball",
               Operation.OPERATION_COMBO: "combo", Operation.OPERATION_UNKNOWN: "free"}
@@ -96,19 +108,20 @@ class SimStand:
         self.draw_strings = bool(params.get("strings", True))
         self.pivots = np.array([self.config.pivot_m(i) for i in range(2)])
         now = time.monotonic()
-        self.hung_at_s = now + float(params.get("balls_hung_after_s", 1.0))
+        self.balls_hung_after_s = float(params.get("balls_hung_after_s", 1.0))
         self.operation = str(params.get("operation", "free"))
         self.trial_no = 0
-        self.world.reset(draw_trial(self.config, self.operation, np.random.default_rng(self.seed)),
-                         t0_s=now)
-        self.history: deque[tuple[float, np.ndarray]] = deque(maxlen=64)
-        self.history.append((self.world.t_s, self.world.ball_positions()))
-        period = self.camera.field_period_s
-        self.field_period_s = period
-        self.next_field_s = math.ceil(now / period) * period
+        self.first_trial = draw_trial(self.config, self.operation,
+                                      np.random.default_rng(self.seed))
+        # the recent physics steps: their times (s) and both balls' centres as 6 floats (m)
+        self.history_t: deque[float] = deque(maxlen=HISTORY_STEPS)
+        self.history_p: deque[tuple[float, ...]] = deque(maxlen=HISTORY_STEPS)
+        self.field_period_s = self.camera.field_period_s
         self.field_seq = 0
-        self.truth_period_s = 1.0 / float(params.get("truth_rate_hz", 100.0))
-        self.next_truth_s = now
+        self.truth_period_s = 1.0 / float(params.get("truth_rate_hz", 25.0))
+        self.arm_period_s = 1.0 / float(params.get("arm_state_rate_hz", 100.0))
+        self.clock_started = False
+        self._start_clock(now)
         self.pending_events: list = []
         self.pending_trial: tuple[float, Any, ExperimentCommand] | None = None
         self.cam_pub = node.publisher(topics.SIM_CAMERA.format(camera=self.camera_name), Frame,
@@ -121,13 +134,40 @@ class SimStand:
                                         self.arm, t0_s=now)
         self.arm_pub = node.publisher(topics.ARM_STATE, ArmState,
                                       priority=zenoh.Priority.REAL_TIME)
-        self.arm_period_s = 1.0 / float(params.get("arm_state_rate_hz", 100.0))
-        self.next_arm_s = now
         self._racket = sim_racket(self.controller.racket_state())
         node.subscribe(topics.SETPOINT, ArmSetpoint, self.on_setpoint)
-        node.every(0.001, self.tick)
+        self.lag_since_truth_s = 0.0     # worst lag of an output since the last truth (s)
+        # Outputs computed ahead, each sent at its due instant: (due_s, publisher, message,
+        # data time ns). The world runs lookahead_s ahead of the clock, less than the arm's
+        # command latency, so no setpoint that could change what it computed is yet to come.
+        self.outbox: deque[tuple[float, Any, Any, int]] = deque()
+        self.lookahead_s = min(float(params.get("lookahead_s", LOOKAHEAD_S)),
+                               self.controller.config.command_latency_s)
+        self.late_outputs = 0
+        self.late_until_s = 0.0
+        self.last_late_log_s = -math.inf
+        self._racket_at_motion = self.controller.motion_count
+        self._contact_free_until_s = -math.inf   # World.contact_free_for held until then
+        self._checked_at_motion = -1
+        node.at_deadlines(self.tick)
         node.log("info", f"simulated stand: {self.camera.width_px}x{self.camera.height_px} at "
-                         f"{1 / period:g} Hz, physics at {1 / self.dt:g} Hz, seed {self.seed}")
+                         f"{1 / self.field_period_s:g} Hz, physics at {1 / self.dt:g} Hz, seed {self.seed}")
+
+    def _start_clock(self, now: float) -> None:
+        """Start the world at ``now``: the first trial hung ``balls_hung_after_s`` later,
+        the first field at the next multiple of the field period. Called again at the
+        first tick, so the time spent setting up the process is not a lag of the world."""
+        self.hung_at_s = now + self.balls_hung_after_s
+        self.world.reset(self.first_trial, t0_s=now)
+        self.history_t.clear()
+        self.history_p.clear()
+        self._remember_step()
+        self.next_field_s = math.ceil(now / self.field_period_s) * self.field_period_s
+        # the world's outputs fall due on the physics step grid (fields at the end of their
+        # exposure, arm state and truth at their rates, from the same first step), so one
+        # wake-up serves all that is due at once
+        self.next_truth_s = now + self.dt
+        self.next_arm_s = now + self.dt
 
     # -- experiment --------------------------------------------------------------------------
     def on_command(self, cmd: ExperimentCommand) -> None:
@@ -146,53 +186,143 @@ class SimStand:
         start_s, trial, cmd = self.pending_trial  # type: ignore[misc]
         self.pending_trial = None
         self.world.reset(trial, t0_s=self.world.t_s)
-        self.history.clear()
-        self.history.append((self.world.t_s, self.world.ball_positions()))
+        self._contact_free_until_s = -math.inf
+        self.history_t.clear()
+        self.history_p.clear()
+        self._remember_step()
         self.trial_no = cmd.trial
         self.operation = trial.operation
         self.node.log("info", f"trial {cmd.trial}: {trial.operation}, seed {cmd.seed}")
 
     # -- the clock ---------------------------------------------------------------------------
+    def _remember_step(self) -> None:
+        w = self.world
+        self.history_t.append(w.t_s)
+        self.history_p.append(w.ball_position(0) + w.ball_position(1))
+
     def ball_centres_at(self, t_s: float) -> np.ndarray:
-        """Ball centres at ``t_s`` from the recent physics steps (linear interpolation).
-
-        The steps are ``dt`` apart, so the bracketing pair is found by index.
-        """
-        hist = self.history
-        t_first = hist[0][0]
-        k = int((t_s - t_first) / self.dt)
-        if k < 0:
-            return hist[0][1]
-        if k >= len(hist) - 1:
-            return hist[-1][1]
-        (ta, pa), (tb, pb) = hist[k], hist[k + 1]
+        """Ball centres (2, 3) m at ``t_s``, linearly interpolated between the recent
+        physics steps that bracket it (1 ms apart near contacts, up to COARSE_STEPS ms in
+        free swing: the chord of a 1 m/s swing over 5 ms is 1.4 um off the arc)."""
+        times, pos = self.history_t, self.history_p
+        k = bisect.bisect_right(times, t_s)
+        if k == 0:
+            return np.reshape(pos[0], (2, 3))
+        if k == len(times):
+            return np.reshape(pos[-1], (2, 3))
+        ta, tb = times[k - 1], times[k]
         w = min(max((t_s - ta) / (tb - ta), 0.0), 1.0) if tb > ta else 0.0
-        return pa + w * (pb - pa)
+        a, b = np.reshape(pos[k - 1], (2, 3)), np.reshape(pos[k], (2, 3))
+        return a + w * (b - a)
 
-    def tick(self) -> None:
+    def _steps_to_take(self, now: float) -> int:
+        """How many ``dt`` steps the world may take at once: up to COARSE_STEPS while no
+        contact is possible (World.contact_free_for), never past ``now`` nor past the next
+        instant something is due (a field's end of exposure, an arm state, a truth
+        message, a trial's start), so every output still comes on its 1 ms grid."""
+        t, dt = self.world.t_s, self.dt
+        k = min(COARSE_STEPS, int((now - t) / dt + 1e-9))
+        due = [self.next_field_s + 0.5 * self.camera.exposure_s, self.next_arm_s,
+               self.next_truth_s]
+        if self.pending_trial is not None:
+            due.append(self.pending_trial[0])
+        for d in due:
+            if d > t:
+                k = min(k, max(1, math.ceil((d - t) / dt - 1e-9)))
+        if k <= 1:
+            return 1
+        # One check covers CONTACT_CHECK_AHEAD steps while the arm is still (its racket then
+        # does not move); a moving arm is checked at every merged step.
+        moved = self.controller.motion_count
+        if t + k * dt <= self._contact_free_until_s + 1e-9 and moved == self._checked_at_motion:
+            return k
+        ahead = max(k, CONTACT_CHECK_AHEAD) * dt
+        if not self.world.contact_free_for(ahead, self._racket):
+            self._contact_free_until_s = -math.inf
+            return 1
+        self._contact_free_until_s, self._checked_at_motion = t + ahead, moved
+        return k
+
+    def _on_step_grid(self, t_s: float) -> float:
+        """The first physics step time at or after ``t_s`` (s): when the world reaches it."""
+        ahead = t_s - self.world.t_s
+        if ahead <= 0.0:
+            return self.world.t_s
+        return self.world.t_s + self.dt * math.ceil(ahead / self.dt - 1e-9)
+
+    def _field_due_s(self) -> float:
+        """When the next field is complete: its exposure has ended, on the step grid."""
+        return self._on_step_grid(self.next_field_s + 0.5 * self.camera.exposure_s)
+
+    def _note_lag(self, due_s: float) -> None:
+        """One output went out now, ``due_s`` being when the world should have sent it."""
+        lag_s = max(time.monotonic() - due_s, 0.0)
+        self.lag_since_truth_s = max(self.lag_since_truth_s, lag_s)
+        self.node.note_latency(lag_s * 1e6)
+        if lag_s > WORLD_LATE_S:
+            self.late_outputs += 1
+            now = time.monotonic()
+            self.late_until_s = now + LATE_STATUS_HOLD_S
+            self.node.status = f"world behind real time ({lag_s * 1e3:.0f} ms)"
+            if now - self.last_late_log_s >= 1.0:
+                self.last_late_log_s = now
+                self.node.log("error", f"the simulated world is {lag_s * 1e3:.1f} ms behind "
+                                       f"real time ({self.late_outputs} late outputs so far): "
+                                       "trials now are judged void; free a core or lower the "
+                                       "field rate")
+
+    def tick(self) -> float:
+        """Send what is due, advance the world to ``lookahead_s`` ahead of now (queueing
+        the outputs that fall due meanwhile), send what is due; the next deadline.
+
+        The loop sleeps until the earliest instant something is due (the next field's end
+        of exposure, the next arm state, the next truth message, a pending trial's start),
+        so the stand costs nothing between them; the physics in between runs in one batch,
+        in steps of ``dt`` (1 ms) wherever a contact is possible and of up to COARSE_STEPS
+        of them where none is (:meth:`_steps_to_take`). The controller follows setpoints
+        as they arrive (stamped on receipt) in its own 1 ms servo steps, so the arm's
+        motion does not depend on the batch.
+        """
         now = time.monotonic()
         t0 = time.monotonic_ns()
+        if not self.clock_started:
+            self.clock_started = True
+            self._start_clock(now)
+        self.flush_due()
+        horizon = now + self.lookahead_s
         steps = 0
-        while self.world.t_s + self.dt <= now and steps < 200:
+        while self.world.t_s + self.dt <= horizon and steps < MAX_STEPS_PER_TICK:
             if self.pending_trial is not None and self.world.t_s >= self.pending_trial[0] - 1e-9:
                 self._hang_pending_trial()
-            events = self.world.step(self.dt, self.racket_state())
+            self.flush_due()          # outputs due while the world computes ahead go out
+            k = self._steps_to_take(horizon)
+            events = self.world.step(k * self.dt, self.racket_state(), max_substep_s=k * self.dt)
             self.pending_events.extend(events)
-            self.history.append((self.world.t_s, self.world.ball_positions()))
-            steps += 1
+            self._remember_step()
+            steps += k
             self.after_step()
             # a field is complete once its exposure has ended
-            if self.world.t_s >= self.next_field_s + 0.5 * self.camera.exposure_s:
-                self.publish_field(self.next_field_s)
+            if self.world.t_s >= self.next_field_s + 0.5 * self.camera.exposure_s - 1e-9:
+                self.publish_field(self.next_field_s, self.world.t_s)
                 self.next_field_s += self.field_period_s
-        if steps == 200:
+        if self.pending_trial is not None and self.world.t_s >= self.pending_trial[0] - 1e-9:
+            self._hang_pending_trial()
+        if steps >= MAX_STEPS_PER_TICK:
             # Far behind (the machine stalled): jump rather than spiral; counted.
             self.node.extra_dropped += 1
-        if now >= self.next_truth_s:
-            self.publish_truth()
-            self.next_truth_s = max(self.next_truth_s + self.truth_period_s, now)
         if steps:
             self.node.note_processing(time.monotonic_ns() - t0)
+        self.flush_due()
+        if self.late_until_s and time.monotonic() > self.late_until_s:
+            self.late_until_s = 0.0
+            self.node.status = "ok"
+        # wake for the next queued output, or in time to compute the next one ahead
+        due = [self._field_due_s(), self._on_step_grid(self.next_arm_s),
+               self._on_step_grid(self.next_truth_s)]
+        if self.pending_trial is not None:
+            due.append(self._on_step_grid(self.pending_trial[0]))
+        wake = min(due) - self.lookahead_s
+        return min(self.outbox[0][0], wake) if self.outbox else wake
 
     def on_setpoint(self, sp: ArmSetpoint) -> None:
         """A setpoint from the sequencer, received now (the controller adds its latency)."""
@@ -200,14 +330,22 @@ class SimStand:
             raise ValueError(f"setpoint {sp.seq} rejected by the controller: "
                              f"{self.controller.last_rejection}")
 
-    def racket_state(self):  # noqa: ANN201
+    def racket_state(self) -> RacketState:
         return self._racket
 
     def after_step(self) -> None:
-        """The arm controller advances with the physics; the racket follows it."""
-        self.controller.step(self.world.t_s)
-        self._racket = sim_racket(self.controller.racket_state())
-        if self.world.t_s >= self.next_arm_s:
+        """The arm controller advances with the physics; the racket follows it.
+
+        The racket's pose and twist (forward kinematics and Jacobian) are recomputed only
+        when the joint state changed: an arm at rest keeps its racket state.
+        """
+        self.controller.advance(self.world.t_s)
+        moved = self.controller.motion_count
+        if moved != self._racket_at_motion:
+            self._racket_at_motion = moved
+            self._racket = sim_racket(self.controller.racket_state())
+        if self.world.t_s >= self.next_arm_s - 1e-9:
+            due = self.world.t_s
             self.next_arm_s += self.arm_period_s
             st = self.controller.state
             msg = ArmState(t_ns=int(round(st.t_s * 1e9)), watchdog=st.watchdog, driver="sim",
@@ -215,9 +353,15 @@ class SimStand:
             msg.q.extend(map(float, st.q))
             msg.dq.extend(map(float, st.dq))
             msg.ddq.extend(map(float, st.ddq))
-            self.arm_pub.put(msg, msg.t_ns)
+            self.outbox.append((due, self.arm_pub, msg, msg.t_ns))
+        if self.world.t_s >= self.next_truth_s - 1e-9:
+            due = self.world.t_s
+            self.next_truth_s += self.truth_period_s
+            self.publish_truth(due)
 
-    def publish_field(self, t_s: float) -> None:
+    def publish_field(self, t_s: float, due_s: float) -> None:
+        """Render the field exposed around ``t_s`` and queue it for ``due_s``, the end of
+        its exposure (its header's published_ns is stamped when it goes out)."""
         if t_s < self.hung_at_s:
             centres = np.zeros((1, 0, 3))
             pivots = None
@@ -229,13 +373,15 @@ class SimStand:
         t_ns = int(round(t_s * 1e9))
         h, w = img.shape
         msg = Frame(header=FrameHeader(seq=self.field_seq, exposure_ns=t_ns,
-                                       published_ns=time.monotonic_ns(), camera=self.camera_name,
-                                       source="sim", width=w, height=h),
+                                       camera=self.camera_name, source="sim", width=w,
+                                       height=h),
                     encoding="mono8", data=img.tobytes())
         self.field_seq += 1
-        self.cam_pub.put(msg, t_ns)
+        self.outbox.append((due_s, self.cam_pub, msg, t_ns))
 
-    def publish_truth(self) -> None:
+    def publish_truth(self, due_s: float) -> None:
+        """Queue the ground truth now (world time) for ``due_s``; its world_lag_max_s is
+        filled in when it goes out."""
         truth = self.world.truth()
         msg = SimTruth(t_ns=int(round(truth.t_s * 1e9)), trial=self.trial_no,
                        target_standing=truth.target.standing if truth.target else True)
@@ -259,7 +405,22 @@ class SimStand:
             e.normal.x, e.normal.y, e.normal.z = map(float, ev.normal)
             e.impulse_n_s = float(np.linalg.norm(ev.impulse_N_s))
         self.pending_events.clear()
-        self.truth_pub.put(msg, msg.t_ns)
+        self.outbox.append((due_s, self.truth_pub, msg, msg.t_ns))
+
+    def flush_due(self) -> None:
+        """Send every queued output whose due instant has come, stamping each: a field's
+        published_ns, a truth message's world_lag_max_s (the worst lag since the last one,
+        its own included)."""
+        out = self.outbox
+        while out and out[0][0] <= time.monotonic() + FLUSH_EARLY_S:
+            due, pub, msg, t_ns = out.popleft()
+            if pub is self.cam_pub:
+                msg.header.published_ns = time.monotonic_ns()
+            self._note_lag(due)
+            if pub is self.truth_pub:
+                msg.world_lag_max_s = self.lag_since_truth_s
+                self.lag_since_truth_s = 0.0
+            pub.put(msg, t_ns)
 
 
 def setup(node: Node, params: dict[str, Any]) -> SimStand:

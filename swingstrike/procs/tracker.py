@@ -31,11 +31,12 @@ from swingstrike.runtime import topics
 from swingstrike.runtime.bus import MalformedMessage, decode
 from swingstrike.runtime.node import Node
 from swingstrike.runtime.process import process_main
+from swingstrike.vision.kernels import warm_up as warm_up_kernels
 from swingstrike.vision.config import TrackerConfig
 from swingstrike.vision.results import FrameError, NoBackgroundError
 from swingstrike.vision.tracker import Tracker
 from swingstrike.wire import (
-    annotations_msg,
+    annotations_bytes,
     frame_pixels,
     model_from_msg,
     observations_msg,
@@ -80,6 +81,7 @@ class TrackerProcess:
         if self.use_estimator:
             node.subscribe(topics.MOTION, MotionEstimate, self.on_motion, keep="latest")
         node.every(0.5, self._query_background)
+        warm_up_kernels()        # load the compiled windows now, not at the first field
         node.status = "waiting for the background"
 
     # -- inputs ------------------------------------------------------------------------------
@@ -180,7 +182,7 @@ class TrackerProcess:
         self.obs_pub.put(observations_msg(result, h.seq, h.exposure_ns, self.pixel_pitch_mm,
                                           compute_us, now), h.exposure_ns)
         if self.annotate:
-            self.ann_pub.put(annotations_msg(result, h.exposure_ns), h.exposure_ns)
+            self.ann_pub.put_bytes(annotations_bytes(result, h.exposure_ns), h.exposure_ns)
         missing = [b.index + 1 for b in result.balls if not b.found and b.mode != "out_of_view"]
         if missing:
             if self._not_found_since is None:

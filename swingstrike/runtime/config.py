@@ -81,6 +81,31 @@ class LaunchConfig:
                           f"(have: {', '.join(p.name for p in self.processes)})")
 
 
+def _core_sets(raw: Any, where: str) -> dict[str, tuple[int, ...]]:
+    """The ``[cores]`` table: named sets of CPU cores ("vision" = [0], ...)."""
+    if not isinstance(raw, dict):
+        raise LaunchError(f"{where}: must be a table of name = [core, ...]")
+    sets = {}
+    for name, cores in raw.items():
+        if (not isinstance(cores, list) or not cores
+                or not all(isinstance(c, int) and not isinstance(c, bool) and c >= 0
+                           for c in cores)):
+            raise LaunchError(f"{where}: {name} must be a non-empty list of core numbers "
+                              f"(ints >= 0), got {cores!r}")
+        sets[name] = tuple(cores)
+    return sets
+
+
+def _resolve_cores(value: Any, sets: dict[str, tuple[int, ...]], where: str) -> Any:
+    """A process's ``cores``: a list of core numbers, or the name of a ``[cores]`` set."""
+    if isinstance(value, str):
+        if value not in sets:
+            raise LaunchError(f"{where}: cores = {value!r} names no set of [cores] "
+                              f"(have: {', '.join(sets) or 'none'})")
+        return list(sets[value])
+    return value
+
+
 def _build(cls: type, table: dict[str, Any], where: str, **extra: Any) -> Any:
     known = {f.name: f for f in fields(cls)}
     unknown = sorted(set(table) - set(known))
@@ -116,11 +141,14 @@ def load_launch(path: str | Path) -> LaunchConfig:
         raise LaunchError(f"{path}: not valid TOML: {exc}") from None
     bus = _build(BusConfig, raw.get("bus", {}), f"{path} [bus]")
     sup = _build(SupervisorConfig, raw.get("supervisor", {}), f"{path} [supervisor]")
+    core_sets = _core_sets(raw.get("cores", {}), f"{path} [cores]")
     defaults = raw.get("defaults", {})
     procs = []
     for name, table in raw.get("process", {}).items():
         merged = {**defaults, **table}
         where = f"{path} [process.{name}]"
+        if "cores" in merged:
+            merged["cores"] = _resolve_cores(merged["cores"], core_sets, where)
         if "module" not in merged:
             raise LaunchError(f"{where}: missing 'module'")
         p = _build(ProcessConfig, merged, where, name=name)
@@ -131,7 +159,7 @@ def load_launch(path: str | Path) -> LaunchConfig:
             raise LaunchError(f"{where}: stop_timeout_s must be > 0, backoff_s and "
                               "max_restarts >= 0")
         procs.append(p)
-    unknown = sorted(set(raw) - {"bus", "supervisor", "defaults", "process", "stand"})
+    unknown = sorted(set(raw) - {"bus", "supervisor", "cores", "defaults", "process", "stand"})
     if unknown:
         raise LaunchError(f"{path}: unknown table(s) {', '.join(unknown)}")
     return LaunchConfig(path=path, bus=bus, supervisor=sup, processes=tuple(procs), raw=raw)

@@ -33,6 +33,9 @@ from swingstrike.runtime.stats import Window
 
 M = TypeVar("M", bound=Message)
 
+IDLE_WAKE_S = 0.05        # the main loop wakes at least this often (s), work or not
+DEADLINE_RETRY_S = 0.01   # a deadline timer whose call failed is retried this much later
+
 LEVELS = {"debug": LogLevel.LOG_LEVEL_DEBUG, "info": LogLevel.LOG_LEVEL_INFO,
           "warning": LogLevel.LOG_LEVEL_WARNING, "error": LogLevel.LOG_LEVEL_ERROR}
 
@@ -78,7 +81,7 @@ class _Inbox(Generic[M]):
 
 @dataclass
 class _Timer:
-    period_s: float
+    period_s: float                 # > 0: periodic; 0: a deadline timer (fn returns the next)
     fn: Callable[[], Any]
     next_s: float
 
@@ -153,14 +156,17 @@ class Node:
 
     def subscribe(self, key: str, cls: type[M], handler: Callable[[M], Any], *,
                   keep: str = "all", time_of: Callable[[M], int] | None = None,
-                  raw: bool = False, maxlen: int = 4096) -> None:
+                  raw: bool = False, maxlen: int = 4096, wake: bool = True) -> None:
         """Deliver messages on ``key`` to ``handler`` in the main loop.
 
         keep="latest" keeps only the newest unprocessed message and counts the others as
         dropped (frames); keep="all" queues up to ``maxlen``. ``time_of(msg)`` gives the
         data time in ns, for the latency percentiles. ``raw`` hands the handler the zenoh
         sample and its receive time, ``handler(sample, received_ns)`` (the recorder),
-        instead of a decoded message.
+        instead of a decoded message. ``wake=False`` queues samples (stamped on receipt
+        as ever) without waking the main loop, which then handles them in batches when it
+        next wakes, at the latest ``IDLE_WAKE_S`` later: for a stream where a batch delay
+        costs nothing and a wake per sample costs CPU (the recorder's hundreds a second).
         """
         if topics.is_evaluation_only(key) and not self.evaluation:
             raise EvaluationOnly(f"{self.name}: {key} carries the simulator's ground truth; "
@@ -171,15 +177,30 @@ class Node:
                                raw=raw, maxlen=maxlen)
         self._inboxes.append(inbox)
 
-        def on_sample(sample: zenoh.Sample) -> None:
-            inbox.push(sample)
-            self._wake.set()
+        if wake:
+            def on_sample(sample: zenoh.Sample) -> None:
+                inbox.push(sample)
+                self._wake.set()
+        else:
+            on_sample = inbox.push
 
         self._subscribers.append(self.session.declare_subscriber(key, on_sample))
 
     def every(self, period_s: float, fn: Callable[[], Any]) -> None:
         """Call ``fn`` every ``period_s`` seconds from the main loop."""
+        if not period_s > 0.0:
+            raise ValueError(f"timer period must be > 0 s, got {period_s!r}")
         self._timers.append(_Timer(period_s, fn, time.monotonic() + period_s))
+
+    def at_deadlines(self, fn: Callable[[], float], first_s: float | None = None) -> None:
+        """Call ``fn`` from the main loop at the monotonic time (s) it returns, then again
+        at the time that call returns, and so on (``first_s``: the first call, default now).
+
+        For work due at irregular instants (the simulated stand's field ends, arm-state and
+        truth ticks): the loop sleeps until exactly the next one instead of polling. A
+        ``fn`` that raises is called again ``DEADLINE_RETRY_S`` later.
+        """
+        self._timers.append(_Timer(0.0, fn, time.monotonic() if first_s is None else first_s))
 
     def wake(self) -> None:
         """Make the main loop run now (for work signalled from another thread)."""
@@ -229,6 +250,11 @@ class Node:
         self._processing_us.add(processing_ns / 1e3)
         if data_time_ns is not None:
             self._latency_us.add((time.monotonic_ns() - data_time_ns) / 1e3)
+
+    def note_latency(self, latency_us: float) -> None:
+        """Record one latency sample (us) measured by the process itself (the simulated
+        stand's lag behind real time); it shows in the heartbeat's latency percentiles."""
+        self._latency_us.add(latency_us)
 
     @staticmethod
     def _cpu_s() -> float:
@@ -291,21 +317,28 @@ class Node:
             except Exception:  # noqa: BLE001
                 pass
 
-    def spin_once(self, timeout_s: float = 0.05) -> None:
+    def spin_once(self, timeout_s: float = IDLE_WAKE_S) -> None:
         """Wait for messages or the next timer, then handle everything pending."""
         now = time.monotonic()
         next_timer = min((t.next_s for t in self._timers), default=now + timeout_s)
         self._wake.wait(max(0.0, min(timeout_s, next_timer - now)))
         self._wake.clear()
         for inbox in self._inboxes:
+            if not inbox.queue:       # read without the lock: a sample arriving now waits a pass
+                continue
             for received_ns, sample in inbox.drain():
                 self._dispatch(inbox, sample, received_ns)
         now = time.monotonic()
         for t in self._timers:
             if now >= t.next_s:
-                t.next_s = max(t.next_s + t.period_s, now)
+                if t.period_s > 0.0:
+                    t.next_s = max(t.next_s + t.period_s, now)
+                else:
+                    t.next_s = now + DEADLINE_RETRY_S
                 try:
-                    t.fn()
+                    result = t.fn()
+                    if t.period_s == 0.0:
+                        t.next_s = float(result)
                 except Exception as exc:  # noqa: BLE001
                     self.errors += 1
                     self.log("error", f"timer {getattr(t.fn, '__name__', t.fn)} failed: "

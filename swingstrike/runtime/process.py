@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import sys
 from collections.abc import Callable, Sequence
@@ -56,6 +57,12 @@ def process_main(setup: Setup, argv: Sequence[str] | None = None, *,
         except (LaunchError, ValueError, FileNotFoundError) as exc:
             node.log("error", f"cannot start: {exc}")
             return 2
+        # Everything built so far (modules, models, tables) lives as long as the process:
+        # move it out of the collector's reach, so that a full collection in the loop scans
+        # only what the loop made, a pause of microseconds, not the tens of ms it takes over
+        # pinocchio, numpy and the protobuf descriptors (a real-time loop must not stall).
+        gc.collect()
+        gc.freeze()
         node.spin()
         node.spin_once(0.0)  # handle what arrived before the stop
         return 0

@@ -20,9 +20,13 @@ class Window:
         """(p50, p90, p99, max), zeros when empty."""
         if not self._values:
             return 0.0, 0.0, 0.0, 0.0
-        a = np.fromiter(self._values, dtype=float)
-        p50, p90, p99 = np.percentile(a, [50, 90, 99])
-        return float(p50), float(p90), float(p99), float(a.max())
+        a = np.sort(np.fromiter(self._values, dtype=float))
+        # np.percentile's linear interpolation, on the array sorted once
+        pos = (a.size - 1) * np.array([0.50, 0.90, 0.99])
+        lo = np.floor(pos).astype(int)
+        hi = np.minimum(lo + 1, a.size - 1)
+        p50, p90, p99 = a[lo] + (pos - lo) * (a[hi] - a[lo])
+        return float(p50), float(p90), float(p99), float(a[-1])
 
     def __len__(self) -> int:
         return len(self._values)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
+from typing import Any
 
 import cv2
 import numpy as np
@@ -154,23 +155,27 @@ class Camera:
         self.exposure_s = min(cfg.exposure_s, self.field_period_s)
         self._centre = np.asarray(cfg.optical_centre_m, dtype=np.float64)
         self._rot = _camera_rotation(cfg.yaw_rad, cfg.tilt_rad)
+        self._centre_f = tuple(map(float, self._centre))
+        self._rot_f = tuple(tuple(map(float, row)) for row in self._rot)
         self._axis_px = (0.5 * cfg.width_px + cfg.principal_offset_px[0],
                          0.5 * cfg.height_px + cfg.principal_offset_px[1])
         texture_seq, noise_seq = np.random.SeedSequence(seed).spawn(2)
         self._reflectance, self._gain = self._make_background(np.random.default_rng(texture_seq))
         self._background_f = self._reflectance * self._gain
-        # A bank of noise twice the field in each direction; a field takes a random crop
-        # of it. A fresh full-field Gaussian draw costs ~1.7 ms here (the budget of a
-        # whole render is well under 1 ms); two fields share noise only when their crops
-        # coincide, probability 1/(H W) per pair.
+        # A bank of noise four fields long; a field takes H W consecutive values of it from
+        # a random offset, laid out row by row. A fresh full-field Gaussian draw costs
+        # ~1.7 ms here (the budget of a whole render is well under 1 ms); a contiguous run
+        # adds to the field at memory speed (a 2-D crop of a wider bank is strided, ~2.5x
+        # slower); two fields share noise only when their offsets coincide, probability
+        # 1 / (3 H W) per pair.
         h, w = cfg.height_px, cfg.width_px
         self._noise_varies = cfg.noise_sigma_grey > 0.0
         if self._noise_varies:
             self._noise = (np.random.default_rng(noise_seq)
-                           .standard_normal((2 * h, 2 * w), dtype=np.float32)
+                           .standard_normal(4 * h * w, dtype=np.float32)
                            * np.float32(cfg.noise_sigma_grey))
         else:
-            self._noise = np.zeros((h, w), dtype=np.float32)
+            self._noise = np.zeros(h * w, dtype=np.float32)
         # Pixel sample positions: centres (c + 0.5, r + 0.5); with interlace the field
         # row integrates the half-row line of its parity, centred at r + p/2 + 1/4.
         self._col_centres = np.arange(w, dtype=np.float32) + np.float32(0.5)
@@ -184,6 +189,14 @@ class Camera:
         """Camera-frame coordinates p_c = R^T (p - C) of stand points (n, 3) m."""
         p = np.asarray(points_m, dtype=np.float64).reshape(-1, 3)
         return (p - self._centre) @ self._rot
+
+    def _camera_point(self, p: tuple[float, float, float]) -> tuple[float, float, float]:
+        """:meth:`camera_coordinates` of one point, in plain floats."""
+        d0, d1, d2 = p[0] - self._centre_f[0], p[1] - self._centre_f[1], p[2] - self._centre_f[2]
+        r = self._rot_f
+        return (d0 * r[0][0] + d1 * r[1][0] + d2 * r[2][0],
+                d0 * r[0][1] + d1 * r[1][1] + d2 * r[2][1],
+                d0 * r[0][2] + d1 * r[1][2] + d2 * r[2][2])
 
     def project(self, points_m: np.ndarray) -> np.ndarray:
         """Exact pinhole image (col, row) px of stand points (n, 3) m; NaN behind the camera."""
@@ -309,9 +322,10 @@ class Camera:
                 for b in range(n_balls):
                     self._draw_string(frame, mid[b], piv[b])
         h, w = self.height_px, self.width_px
-        dr, dc = rng.integers(0, (h + 1, w + 1)) if self._noise_varies else (0, 0)
+        start = int(rng.integers(0, self._noise.size - h * w + 1)) if self._noise_varies else 0
+        noise = self._noise[start:start + h * w].reshape(h, w)
         # Float sum, then saturate_cast to uint8 (round half to even, clamp to [0, 255]).
-        return cv2.add(frame, self._noise[dr:dr + h, dc:dc + w], dtype=cv2.CV_8U)
+        return cv2.add(frame, noise, dtype=cv2.CV_8U)
 
     def _image_of(self, pc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Projected centres (n, 2) px and image radii (n,) px of balls at camera coordinates pc."""
@@ -372,7 +386,8 @@ class Camera:
         region *= f32(1.0) - c_mean
         region += v_mean * self._gain[r0:r1, c0:c1]
 
-    def _draw_string(self, frame: np.ndarray, centre_m: np.ndarray, pivot_m: np.ndarray) -> None:
+    def _draw_string(self, frame: np.ndarray, centre_m: np.ndarray, pivot_m: np.ndarray,
+                     band: bool = True) -> None:
         """Composite one string, from the top of its ball towards its pivot, into ``frame``.
 
         Its image is the segment from the image a of the attachment point A = centre +
@@ -381,24 +396,32 @@ class Camera:
         (f/sp) d_s / z_c, and 1/z_c is affine along an image line, so the width varies
         linearly from a to q. Coverage of a pixel at distance e from the line is the
         overlap of the pixel's 1-px box with the string's width (exact for strings along
-        rows or columns).
+        rows or columns). ``band=False`` composites the whole bounding box (the reference
+        the band along the line must match bit for bit).
         """
         cfg = self.config
-        u = pivot_m - centre_m
-        length = float(np.linalg.norm(u))
+        # plain floats: a handful of 3-vectors, where each numpy call costs more than the maths
+        cx, cy, cz = map(float, centre_m)
+        px_, py_, pz_ = map(float, pivot_m)
+        ux, uy, uz = px_ - cx, py_ - cy, pz_ - cz
+        length = math.sqrt(ux * ux + uy * uy + uz * uz)
         if length <= self.ball_radius_m:
             return
-        u /= length
-        a3 = centre_m + self.ball_radius_m * u
-        za = float(self.depth_m(a3)[0])
-        zp = float(self.depth_m(pivot_m)[0])
+        k = self.ball_radius_m / length
+        a3 = (cx + k * ux, cy + k * uy, cz + k * uz)
+        pa = self._camera_point(a3)
+        za = pa[2]
+        zp = self._camera_point((px_, py_, pz_))[2]
         if za <= _STRING_MIN_DEPTH_M:
             return
         s = 1.0 if zp >= _STRING_MIN_DEPTH_M else (za - _STRING_MIN_DEPTH_M) / (za - zp)
-        q3 = a3 + s * (pivot_m - a3)
-        (ac, ar), (qc, qr) = self.project(np.stack([a3, q3]))
+        q3 = (a3[0] + s * (px_ - a3[0]), a3[1] + s * (py_ - a3[1]), a3[2] + s * (pz_ - a3[2]))
+        pq = self._camera_point(q3)
+        f, (oc, orow) = self.focal_px, self._axis_px
+        ac, ar = oc + pa[0] * f / za, orow + pa[1] * f / za
+        qc, qr = oc + pq[0] * f / pq[2], orow + pq[1] * f / pq[2]
         wa = self.focal_px * cfg.string_diameter_m / za
-        wq = self.focal_px * cfg.string_diameter_m / float(self.depth_m(q3)[0])
+        wq = self.focal_px * cfg.string_diameter_m / pq[2]
         seg = _clip_segment(ac, ar, qc, qr, self.width_px, self.height_px)
         if seg is None:
             return
@@ -409,21 +432,56 @@ class Camera:
         r1 = min(int(math.ceil(max(seg[1], seg[3]) + pad)), self.height_px)
         if c0 >= c1 or r0 >= r1:
             return
-        f32 = np.float32
         ex, ey = qc - ac, qr - ar
         seg_len = math.hypot(ex, ey)
         if seg_len < 1e-9:
             return
         ex, ey = ex / seg_len, ey / seg_len
-        px = self._col_centres[c0:c1][None, :] - f32(ac)
-        py = self._row_centres[r0:r1][:, None] - f32(ar)
+        # Only pixels within half the width + 1/2 px of the line are covered. Along the
+        # line's major axis each row (or column) of the box holds a short run of them:
+        # composite that band, not the whole box (a long diagonal string's box is most of
+        # the field). The run is wide enough for every covered pixel, so the field is the
+        # same to the bit as compositing the box.
+        run = 2 * int(math.ceil(pad / max(abs(ey), abs(ex)))) + 3
+        if band and abs(ey) >= abs(ex) and run < c1 - c0:
+            rows = np.arange(r0, r1)
+            centre = ac + (self._row_centres[r0:r1].astype(np.float64) - ar) * (ex / ey)
+            start = np.clip(np.floor(centre).astype(np.intp) - run // 2, c0, c1 - run)
+            cols = start[:, None] + np.arange(run)
+            self._composite_string(frame, rows[:, None], cols, ac, ar, ex, ey, seg_len, wa, wq)
+        elif band and abs(ex) > abs(ey) and run < r1 - r0:
+            cols = np.arange(c0, c1)
+            centre = ar + (self._col_centres[c0:c1].astype(np.float64) - ac) * (ey / ex)
+            start = np.clip(np.floor(centre).astype(np.intp) - run // 2, r0, r1 - run)
+            rows = start[None, :] + np.arange(run)[:, None]
+            self._composite_string(frame, rows, cols[None, :], ac, ar, ex, ey, seg_len, wa, wq)
+        else:
+            self._composite_string(frame, slice(r0, r1), slice(c0, c1), ac, ar, ex, ey,
+                                   seg_len, wa, wq)
+
+    def _composite_string(self, frame: np.ndarray, rows: Any, cols: Any, ac: float,
+                          ar: float, ex: float, ey: float, seg_len: float, wa: float,
+                          wq: float) -> None:
+        """Composite the string's coverage into the pixels ``frame[rows, cols]`` (a box of
+        slices, or broadcast index arrays of a band along the line): the line from (ac, ar)
+        along the unit (ex, ey) for ``seg_len`` px, ``wa`` px wide at its start and ``wq``
+        at its end."""
+        f32 = np.float32
+        if isinstance(rows, slice):
+            px = self._col_centres[cols][None, :] - f32(ac)
+            py = self._row_centres[rows][:, None] - f32(ar)
+        else:
+            px = self._col_centres[cols] - f32(ac)
+            py = self._row_centres[rows] - f32(ar)
         t = (px * f32(ex) + py * f32(ey)) / f32(seg_len)       # 0 at a, 1 at q
         e = np.abs(py * f32(ex) - px * f32(ey))                # distance from the line, px
         half = f32(0.5) * (f32(wa) + (f32(wq) - f32(wa)) * np.clip(t, 0.0, 1.0))
         cov = np.clip(np.minimum(e + f32(0.5), half) - np.maximum(e - f32(0.5), -half), 0.0, 1.0)
         cov *= (t >= 0.0) & (t <= 1.0)
-        region = frame[r0:r1, c0:c1]
-        region += cov * (f32(cfg.string_grey) * self._gain[r0:r1, c0:c1] - region)
+        region = frame[rows, cols]
+        region += cov * (f32(self.config.string_grey) * self._gain[rows, cols] - region)
+        if not isinstance(rows, slice):
+            frame[rows, cols] = region
 
     def _make_background(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """Static background reflectance (grey levels) and illumination gain, float32 (H, W).

@@ -182,6 +182,7 @@ class World:
         self._standing = False
         self._knocked_t: float | None = None
         self._max_projection = 0.0
+        self._plate_cache: tuple[RacketState, float, Plate] | None = None
         self.reset(make_trial(config))
 
     # --- trial ---------------------------------------------------------------------------
@@ -226,22 +227,88 @@ class World:
 
     # --- stepping ------------------------------------------------------------------------
 
-    def step(self, dt_s: float, racket: RacketState | None = None) -> list[ImpactEvent]:
-        """Advance by dt_s (in sub-steps of at most dt_max_s). ``racket`` is the plate's
-        state at the current time; during the step it moves rigidly with its velocities."""
+    def step(self, dt_s: float, racket: RacketState | None = None, *,
+             max_substep_s: float | None = None) -> list[ImpactEvent]:
+        """Advance by dt_s (in sub-steps of at most dt_max_s, or ``max_substep_s`` when
+        :meth:`contact_free_for` has shown that nothing can touch meanwhile). ``racket`` is
+        the plate's state at the current time; during the step it moves rigidly with its
+        velocities."""
         if not dt_s >= 0.0:
             raise ValueError(f"dt_s must be >= 0, got {dt_s}")
         if dt_s == 0.0:
             return []
-        n = max(1, math.ceil(dt_s / self._dt_max - 1e-9))
+        sub = self._dt_max if max_substep_s is None else float(max_substep_s)
+        n = max(1, math.ceil(dt_s / sub - 1e-9))
         h = dt_s / n
         t0 = self._t
         out: list[ImpactEvent] = []
         for k in range(n):
-            plate = Plate(racket, (k + 1) * h) if racket is not None else None
+            plate = self._plate(racket, (k + 1) * h) if racket is not None else None
             self._substep(h, t0 + (k + 1) * h, plate, out)
         self._t = t0 + dt_s
         return out
+
+    def contact_free_for(self, h_s: float, racket: RacketState | None = None) -> bool:
+        """True when no impact and no string event can happen within the next ``h_s``
+        seconds, by conservative bounds: each pair of bodies (ball-ball, racket-ball,
+        ball-target, ball and the other ball's string) is farther apart than twice what
+        their speeds could close in ``h_s``, plus 5 mm; both strings are taut with
+        tension to spare (each ball less than 60 degrees from its pivot's vertical) and no
+        ball is touching a string. Then the balls may be integrated in one longer RK4 step
+        (the free pendulum's error at 5 ms is ~1e-10 of the swing) without changing what
+        happens; near any contact the physics keeps its ``dt_max_s`` steps.
+        """
+        slack = 0.005
+        b1, b2 = self._balls
+        speeds = []
+        for b in (b1, b2):
+            if not b.taut or b.touching_string or -b.z < 0.5 * b.length:
+                return False
+            speeds.append(math.sqrt(b.vx * b.vx + b.vy * b.vy + b.vz * b.vz))
+        p1, p2 = b1.position(), b2.position()
+        reach = 2.0 * h_s * (speeds[0] + speeds[1]) + slack
+        if math.dist(p1, p2) - b1.radius - b2.radius <= reach:
+            return False
+        rs = self._string_r
+        for (bi, pi, si), (bj, pj, sj) in (((b1, p1, speeds[0]), (b2, p2, speeds[1])),
+                                           ((b2, p2, speeds[1]), (b1, p1, speeds[0]))):
+            # the string of bj: from its pivot to its ball; its points move at most as fast
+            cx, cy, cz, _ = closest_on_segment(*pi, bj.px, bj.py, bj.pz, *pj)
+            gap = math.dist(pi, (cx, cy, cz)) - bi.radius - rs
+            if gap <= 2.0 * h_s * (si + sj) + slack:
+                return False
+        if self._standing and self._target is not None:
+            cfg = self._config.target
+            tx, ty, _ = self._target
+            for b, p, v in ((b1, p1, speeds[0]), (b2, p2, speeds[1])):
+                qz = min(max(p[2], cfg.base_z_m), cfg.base_z_m + cfg.height_m)
+                gap = math.dist(p, (tx, ty, qz)) - b.radius - cfg.radius_m
+                if gap <= 2.0 * h_s * v + slack:
+                    return False
+        if racket is not None:
+            # the plate lies within its half-diagonal of its centre; its points move at
+            # most at |v| + |omega| x that
+            hu, hw = racket.half_size_m
+            plate_r = math.sqrt(hu * hu + hw * hw + racket.half_thickness_m ** 2)
+            c = tuple(map(float, racket.centre_m))
+            v_plate = (math.hypot(*map(float, racket.velocity_m_s))
+                       + math.hypot(*map(float, racket.angular_velocity_rad_s)) * plate_r)
+            for b, p, v in ((b1, p1, speeds[0]), (b2, p2, speeds[1])):
+                gap = math.dist(p, c) - b.radius - plate_r
+                if gap <= 2.0 * h_s * (v + v_plate) + slack:
+                    return False
+        return True
+
+    def _plate(self, racket: RacketState, ahead_s: float) -> Plate:
+        """The plate of ``racket`` moved ``ahead_s`` along its twist. The same racket state
+        asked again with the same ``ahead_s`` (an arm at rest, stepped at a fixed rate) gives
+        the plate already built: a Plate is immutable once made."""
+        cached = self._plate_cache
+        if cached is not None and cached[0] is racket and cached[1] == ahead_s:
+            return cached[2]
+        plate = Plate(racket, ahead_s)
+        self._plate_cache = (racket, ahead_s, plate)   # holds racket: its id stays unique
+        return plate
 
     def advance_to(self, t_s: float, racket_fn: RacketFn | None = None) -> list[ImpactEvent]:
         """Advance to time t_s, asking ``racket_fn(t)`` for the plate at the start of each

@@ -89,6 +89,11 @@ def run_bench(only: list[str] | None, quick: bool, json_path: Path | None,
     for name in names:
         if name == "machine" or "error" in results.get(name, {}):
             continue
+        if isinstance(results[name].get("table"), str):
+            # a stage that lays out its own table (the CPU budget: one column per rate)
+            console.print(f"[bold]{name}: {STAGES[name][0]}[/]")
+            console.print(results[name]["table"], markup=False, highlight=False)
+            continue
         flat: dict[str, Any] = {}
         _flatten("", results[name], flat)
         table = Table(title=f"{name}: {STAGES[name][0]}", title_justify="left")

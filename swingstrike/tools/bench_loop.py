@@ -38,7 +38,10 @@ def loop_launch(rate_hz: float, record: bool, port: int, out: Path) -> Path:
     """A copy of launch.toml at ``rate_hz`` fields/s on ``port``, recorder on or off."""
     text = (REPO / "launch.toml").read_text()
     text = re.sub(r'hub = "tcp/127\.0\.0\.1:\d+"', f'hub = "tcp/127.0.0.1:{port}"', text)
-    text = text.replace("truth_rate_hz = 100 }", f"truth_rate_hz = 100, field_rate_hz = {rate_hz} }}")
+    text, n = re.subn(r"truth_rate_hz = (\d+) \}", rf"truth_rate_hz = \1, field_rate_hz = {rate_hz} }}",
+                      text)
+    if n != 1:
+        raise RuntimeError("launch.toml: no sim_stand params ending in truth_rate_hz to extend")
     text = text.replace('operation = "free"', 'operation = "calibration"')
     if not record:
         text = text.replace("[process.recorder]", "[process.recorder]\nenabled = false")

@@ -49,6 +49,29 @@ def _sequencer(quick: bool) -> dict[str, Any]:
     return measure_setpoint_jitter(4.0 if quick else 8.0)
 
 
+def _budget(quick: bool) -> dict[str, Any]:
+    from swingstrike.tools.bench_realtime import bench_budget
+
+    return bench_budget(quick)
+
+
+def _isolation(quick: bool) -> dict[str, Any]:
+    from swingstrike.tools.bench_realtime import bench_isolation
+
+    return bench_isolation(quick)
+
+
+def _load(quick: bool) -> dict[str, Any]:
+    from swingstrike.tools.bench_realtime import bench_load
+
+    return bench_load(quick)
+
+
+register("budget", "CPU per process, drops, per-hop latency and the world's lag of the whole "
+                   "stand at 25-1000 fields/s", _budget)
+register("isolation", "tracker latency with the planner idle and running its heaviest search",
+         _isolation)
+register("load", "operation 1 campaign quiet and beside two busy processes", _load)
 register("sim", "simulated stand: speed and integrator accuracy", _sim)
 register("tracker", "tracker compute per field and accuracy against the projected truth", _tracker)
 register("estimator", "prediction accuracy (linear vs nonlinear), update and calibration cost",

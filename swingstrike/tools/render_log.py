@@ -10,7 +10,8 @@ import cv2
 import numpy as np
 from rich.console import Console
 
-from swingstrike.tools.logs import LogError, LogScan, SchemaDecoder, iter_ordered, scan_log
+from swingstrike.tools.logs import (LogError, LogScan, SchemaDecoder, image_topic_for, iter_ordered,
+                                   iter_restored, scan_log)
 
 FRAME_SCHEMA = "swingstrike.Frame"
 ANNOTATIONS_SCHEMA = "foxglove.ImageAnnotations"
@@ -167,7 +168,7 @@ def render(path: str | Path, topic: str = "ss/camera/cam0/frames", index: int = 
         raise LogError(f"{topic} has {count} frames in {scan.path}; --index must be in "
                        f"0..{count - 1} (or -{count}..-1)")
     found = None
-    for pos, (ch, msg) in enumerate(iter_ordered(scan, frame_ids)):
+    for pos, (ch, msg) in enumerate(iter_restored(scan, frame_ids)):  # pixels put back
         if pos == k:
             found = (ch, msg)
             break
@@ -184,6 +185,9 @@ def render(path: str | Path, topic: str = "ss/camera/cam0/frames", index: int = 
     if frame.encoding not in ("mono8", ""):  # type: ignore[attr-defined]
         raise LogError(f"{topic} frame {k}: encoding {frame.encoding!r}; only mono8 is "  # type: ignore[attr-defined]
                        "rendered")
+    if w * hgt and not frame.data:  # type: ignore[attr-defined]
+        raise LogError(f"{topic} frame {k}: recorded header-only and its pixels are not in "
+                       f"{image_topic_for(topic)} (foxglove.RawImage at the same time)")
     if w * hgt == 0 or len(frame.data) != w * hgt:  # type: ignore[attr-defined]
         raise LogError(f"{topic} frame {k}: {len(frame.data)} bytes of pixels for "  # type: ignore[attr-defined]
                        f"{w}x{hgt} mono8")

@@ -17,7 +17,7 @@ from google.protobuf import descriptor_pb2
 from google.protobuf.message import DecodeError
 from rich.console import Console
 
-from swingstrike.tools.logs import LogError, LogScan, iter_ordered, scan_log
+from swingstrike.tools.logs import FrameRestorer, LogError, LogScan, iter_restored, scan_log
 
 if TYPE_CHECKING:
     import zenoh
@@ -169,6 +169,7 @@ class ReplaySource:
         self.selection = selection
         self.scan = scan if scan is not None else scan_log(self.path)
         self.warnings: list[str] = []
+        self.restorer = FrameRestorer(self.scan)
         scan = self.scan
         if scan.message_count == 0:
             raise LogError(f"{self.path}: no readable message ({scan.stop_reason})")
@@ -301,9 +302,17 @@ class ReplaySource:
         return max(0, min(end, self.scan.end_ns + 1) - self.start_ns)
 
     def messages(self) -> Iterator[LoggedMessage]:
-        """The selected messages in log-time order."""
+        """The selected messages in log-time order, frames with their pixels.
+
+        The recorder writes a frame's pixels once, in the Foxglove image beside it
+        (procs/recorder.py); the frame is rebuilt from the two as the grabber sent it.
+        ``unrestored`` counts header-only frames whose image the log lacks (replayed as
+        recorded).
+        """
         names = {cid: t.schema for t in self.replayed for cid in t.channel_ids}
-        for ch, msg in iter_ordered(self.scan, names.keys(), self.start_ns, self.end_ns):
+        self.restorer = FrameRestorer(self.scan)
+        for ch, msg in iter_restored(self.scan, names.keys(), self.start_ns, self.end_ns,
+                                     self.restorer):
             yield LoggedMessage(ch.topic, names[msg.channel_id], msg.data, msg.log_time,
                                 msg.publish_time)
 

@@ -162,6 +162,10 @@ def bench_tracker(n_fields: int = 250, seed: int = 0,
                   "ball_diameter_px": round(camera.image_diameter_px(orbits[0].rest_m), 2),
                   "max_speed_m_s": round(max(o.max_speed_m_s() for o in orbits), 2),
                   "modes_with_prediction": modes},
+        # the budget figure (issue 10: <= 50 us): Tracker.process per field, both balls in
+        # their predicted windows placed by an external (estimator-like) prediction
+        "compute_per_field_with_prediction_us": {
+            "p50": _stats_us(pred_ns)["median"], "p99": _stats_us(pred_ns)["p99"]},
         "us_per_field": {"predicted_external": _stats_us(pred_ns),
                          "predicted_own": _stats_us(own_ns),
                          "predicted_paper_exact": _stats_us(paper_ns),
@@ -246,6 +250,9 @@ def _print_table(figures: dict) -> None:
     for name, s in us.items():
         print(f"  {name:<26} median {s['median']:>8.1f} us   p99 {s['p99']:>8.1f} us")
     px = figures["pixels_read_per_field"]
+    c = figures["compute_per_field_with_prediction_us"]
+    print(f"  tracker compute per field with prediction: p50 {c['p50']:.1f} us, "
+          f"p99 {c['p99']:.1f} us")
     print(f"  pixels read: predicted {px['predicted']}, full search {px['full_search']} "
           f"(field {px['field']})")
     print("  accuracy vs projected truth (usable measurements, |error| RMS px):")

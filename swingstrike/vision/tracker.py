@@ -351,10 +351,11 @@ class Tracker:
         total_weight = 0.0
         n_strips = 0
         near2 = self._near_d2
-        for strip in reader.strips:
-            segments, mean_weight = reader.scan_strip(image, strip, log)
-            total_weight += mean_weight
-            n_strips += 1
+        flat = image.reshape(-1)
+        while n_strips < len(reader.strips):
+            # the strips up to the next one with a segment (one strip at a time, in effect)
+            n_strips, segments, total_weight = reader.scan_strips(flat, n_strips, total_weight,
+                                                                  log)
             for seg in segments:
                 if _near(seg, taken, near2) or _near(seg, [hit.centre_px for hit in hits], near2):
                     continue

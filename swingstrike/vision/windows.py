@@ -113,6 +113,19 @@ class WindowReader:
         # [0]: 32 x 3, along a row; [1]: 3 x 32, along a column.
         self._band_offsets = np.stack([across * w + along, along * w + across])
         self._offsets_cache: dict[tuple[int, ...], np.ndarray] = {}
+        # The compiled kernels (numba), imported here: only a process that reads fields pays
+        # for numba's import (~0.5 s), not every importer of swingstrike.vision.
+        from swingstrike.vision import kernels
+        self._kernels = kernels
+        # The same look-up table and geometry for the compiled bands (kernels).
+        self._weight_table = np.ascontiguousarray(self._table.real)
+        self._dark_table = self._table.imag.astype(np.uint8)
+        self._kernel_geometry = np.array([w, h, geo.band_length, geo.band_width,
+                                          geo.subpixel_margin, int(config.subpixel)],
+                                         dtype=np.int64)
+        n_bands = 2 * config.n_balls                    # the most bands read in one pass
+        self._kernel_int = np.zeros((n_bands, kernels.N_INT), dtype=np.int64)
+        self._kernel_float = np.zeros((n_bands, kernels.N_FLOAT), dtype=np.float64)
         self._band_length = geo.band_length
         self._band_width = geo.band_width
         self._half_along = 0.5 * geo.band_length - 0.5        # first = floor(x - L/2 + 1/2)
@@ -142,12 +155,35 @@ class WindowReader:
         self._run_min = lo * d
         self._run_max = hi * d
         self._square_x = np.arange(geo.square, dtype=np.float64) + 0.5
+        # The strips and run limits for the compiled search (kernels.scan_strips_kernel).
+        self._strip_table = np.array([(s.col0, s.row0, s.width, s.height) for s in strips],
+                                     dtype=np.int64).reshape(-1, 4)
+        self._run_limits = np.array([self._run_min, self._run_max], dtype=np.float64)
+        self._strip_segments = np.zeros((length // 2 + 1, 2), dtype=np.float64)
 
     # ---- search -----------------------------------------------------------------------
 
+    def scan_strips(self, image_flat: np.ndarray, first_strip: int, total_weight: float,
+                    log: list[Window]) -> tuple[int, list[tuple[float, float]], float]:
+        """The search strips from ``first_strip`` on, read until one holds a segment (compiled).
+
+        Each strip is :meth:`scan_strip`'s segment test, done by
+        ``kernels.scan_strips_kernel``; strips without a segment change nothing but the
+        frame-level weight. Returns (strips read so far, the segments of the last strip
+        read, ``total_weight`` plus each strip's mean coverage weight, added in order).
+        """
+        end, n_found, total_weight = self._kernels.scan_strips_kernel(
+            self._key_flat, image_flat, self._weight_table, self._dark_table,
+            self._strip_table, first_strip, total_weight, self._run_limits,
+            self._strip_need, self.width_px, self._strip_segments)
+        log.extend(self.strips[first_strip:end])
+        found = self._strip_segments[:n_found].tolist() if n_found else []
+        return end, [(col, row) for col, row in found], total_weight
+
     def scan_strip(self, image: np.ndarray, strip: Window,
                    log: list[Window]) -> tuple[list[tuple[float, float]], float]:
-        """The paper's segment test on one search strip.
+        """The paper's segment test on one search strip (readable; the reference of
+        :meth:`scan_strips`).
 
         Returns the middles (col, row) of the runs of dark rows whose length is plausible
         for a ball (strip_run_fraction x D; shorter allowed where a run is cut by an end
@@ -207,7 +243,43 @@ class WindowReader:
 
     def measure_bands(self, image_flat: np.ndarray, requests: list[tuple[float, float, bool]],
                       log: list[Window]) -> list[BandHit | None]:
-        """The paper's predicted windows, any number of them in one numpy pass.
+        """The paper's predicted windows, measured by the compiled kernel (the hot path).
+
+        The same windows, hits and log as :meth:`measure_bands_reference`, which says what
+        is measured; ``swingstrike.vision.kernels`` does it in one compiled call.
+        """
+        n = len(requests)
+        kernels = self._kernels
+        if n > len(self._kernel_int):
+            self._kernel_int = np.zeros((n, kernels.N_INT), dtype=np.int64)
+            self._kernel_float = np.zeros((n, kernels.N_FLOAT), dtype=np.float64)
+        out_int, out_float = self._kernel_int, self._kernel_float
+        kernels.measure_bands_kernel(self._key_flat, image_flat, self._weight_table,
+                                     self._dark_table, np.array(requests, dtype=np.float64),
+                                     self._kernel_geometry, out_int, out_float)
+        ints = out_int.tolist()
+        floats = out_float.tolist()
+        length, width = self._band_length, self._band_width
+        hits: list[BandHit | None] = []
+        new = _new_tuple
+        for k in range(n):
+            origin, across, first, end, area, n_runs, touches, ok = ints[k]
+            if requests[k][2]:
+                log.append(new(Window, (origin, across, length, width, "row_band")))
+            else:
+                log.append(new(Window, (across, origin, width, length, "col_band")))
+            if n_runs == 0:
+                hits.append(None)
+            else:
+                binary, sub = floats[k]
+                hits.append(new(BandHit, (binary, sub, end - first, area, touches == 1,
+                                          n_runs, ok == 1)))
+        return hits
+
+    def measure_bands_reference(self, image_flat: np.ndarray,
+                                requests: list[tuple[float, float, bool]],
+                                log: list[Window]) -> list[BandHit | None]:
+        """The paper's predicted windows, any number of them in one numpy pass (readable).
 
         Each request (col, row, along_rows): along_rows True reads the 32 x 3 window (32
         columns, 3 rows) centred at (col, row), which gives the horizontal coordinate;
@@ -218,8 +290,8 @@ class WindowReader:
         two outer lines only), its binary centroid and its coverage-weighted centroid
         over its extent plus the subpixel margin.
 
-        This is the hot path: 10 numpy calls whatever the number of windows, and Python
-        written flat (a statement costs 0.1-0.7 us on the 2-core target machine).
+        10 numpy calls whatever the number of windows, and Python written flat; the
+        reference that the compiled :meth:`measure_bands` is tested against.
         """
         floor = math.floor
         w = self.width_px

@@ -191,3 +191,33 @@ def test_reaching_a_new_point_takes_about_the_papers_074_s() -> None:
     # the delay part alone: latency + servo lag = 0.27 s
     assert ccfg.effective_delay_s == pytest.approx(0.27)
     assert STREAM_RATE_HZ == 250.0
+
+
+def test_motion_count_moves_only_with_the_joints() -> None:
+    """The 1 kHz physics keeps the racket's pose while ``motion_count`` stands still: it
+    must stand still exactly while q and dq do, and ``advance`` must match ``step``."""
+    cfg = ControllerConfig(command_latency_s=0.05)
+    a, b = ArmController(cfg, Q0, ARM), ArmController(cfg, Q0, ARM)
+    t, last_q, last_count = 0.0, Q0.copy(), a.motion_count
+    target = Q0 + 0.02
+    for k in range(1, 1200):
+        t = k * 1e-3
+        if k % 10 == 0 and k < 600:
+            for ctl in (a, b):
+                assert ctl.command(t, target if k < 300 else Q0)
+        a.advance(t)
+        s = b.step(t)
+        st_a = a.state
+        np.testing.assert_array_equal(st_a.q, s.q)
+        np.testing.assert_array_equal(st_a.dq, s.dq)
+        moved = not np.array_equal(st_a.q, last_q)
+        if moved:
+            assert a.motion_count > last_count
+        elif a.motion_count == last_count:
+            assert not moved
+        last_q, last_count = st_a.q, a.motion_count
+    # held still at the end (watchdog stop): the count no longer moves
+    a.advance(t + 1.0)
+    count = a.motion_count
+    a.advance(t + 2.0)
+    assert a.motion_count == count

@@ -98,3 +98,30 @@ def test_unphysical_initial_state_is_reported() -> None:
     t = 0.04 * np.arange(10)
     with pytest.raises(NotPhysical):
         fit_nonlinear(t, np.full(10, 3.0), np.zeros(10), t[-1], (3.0, 0.0, 0.0, 0.0), PEND)
+
+
+def test_incremental_track_matches_the_full_fit() -> None:
+    """NonlinearTrack, refined one measurement at a time, gives fit_nonlinear's answer."""
+    from swingstrike.estimation.nonlinear import NonlinearTrack
+
+    cfg = NonlinearConfig()
+    rng = np.random.default_rng(5)
+    s0 = ellipse_state(0.45, 0.2, 0.7, 0.3)
+    t = 200.0 + 0.04 * np.arange(120)                 # 4.8 s: the 3 s window slides
+    pos, _ = truth(t, s0, t0=200.0)
+    meas = pos + rng.normal(0.0, NOISE, pos.shape)
+    lin = LinearFit(ALPHA, OMEGA)
+    for ti, (x, y) in zip(t[:10], meas[:10]):
+        lin.add(ti, x, y)
+    track = NonlinearTrack(t[:10], meas[:10, 0], meas[:10, 1], lin.state(t[9]), PEND, cfg)
+    for k in range(10, t.size):
+        res = track.add(float(t[k]), float(meas[k, 0]), float(meas[k, 1]))
+        if k % 15 == 0 or k == t.size - 1:
+            window = (t[k] - t <= cfg.window_s) & (t <= t[k])
+            full = fit_nonlinear(t[window], meas[window, 0], meas[window, 1], float(t[k]),
+                                 tuple(res.params), PEND, NonlinearConfig(max_iterations=10))
+            assert res.epoch_s == t[k] and res.n == full.n
+            assert np.max(np.abs(res.params[:2] - full.params[:2])) < 2e-6       # m
+            assert np.max(np.abs(res.params[2:] - full.params[2:])) < 2e-6       # m/s
+            assert abs(res.residual_rms_m / full.residual_rms_m - 1.0) < 0.02
+            assert np.allclose(res.covariance, full.covariance, rtol=0.05, atol=1e-12)

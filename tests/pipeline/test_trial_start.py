@@ -37,9 +37,10 @@ def test_the_balls_are_re_hung_at_the_commands_start_time(tmp_path: Path, stand_
     truths = [SimTruth.FromString(m.data) for m in log["ss/sim/truth"]]
     first_new = min(t.t_ns for t in truths if t.trial == 7)
     last_old = max(t.t_ns for t in truths if t.trial != 7)
-    # re-hung at start_ns (truth every 10 ms of the stand's own time), not when the command
-    # arrived: never before it; later only if a loaded machine delayed the command past it
-    assert start_ns <= first_new and last_old >= start_ns - 20_000_000
+    # re-hung at start_ns (truth at 25 Hz, every 40 ms of the stand's own time), not when
+    # the command arrived: never before it; later only if a loaded machine delayed the
+    # command past it
+    assert start_ns <= first_new and last_old >= start_ns - 50_000_000
     assert last_old < first_new
     exposures = [BallObservations.FromString(m.data).exposure_ns
                  for m in log["ss/tracker/observations"]]

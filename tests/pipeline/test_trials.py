@@ -42,17 +42,14 @@ def test_operation_1_trials_end_to_end(tmp_path: Path, stand_factory) -> None:
         struck += 1
         assert t["strike_s"] is not None and t["strike_s"] > t["plan_committed_s"], why
         # the racket met the ball on time: within 0.1 s (the campaigns: median ~2 ms, tens
-        # of ms when the estimate is off along the ball's track) whenever the simulated
-        # stand kept real time; on a loaded machine its physics can stall behind the clock
-        # the pipeline runs on, and the strike is then late by the stall (the campaigns
-        # count such trials apart, see docs/results.md)
-        if t["sim_lag_max_s"] <= SIM_BEHIND_S:
-            assert abs(t["strike_time_error_s"]) < 0.1, why
+        # of ms when the estimate is off along the ball's track)
+        assert abs(t["strike_time_error_s"]) < 0.1, why
     assert struck >= 1, s["per_trial"]
     assert s["successes"] >= 1, s
-    # the stand's own real-time check: every trial measured how far truth lagged the clock
-    assert s["trials_in_real_time"] + s["trials_sim_behind"] == 2
-    assert all(0.0 < t["sim_lag_max_s"] < 5.0 for t in s["per_trial"]), s["per_trial"]
+    # the stand's own real-time check: the world stayed in step with the clock, and the
+    # stand measured it (a lag of exactly 0 would mean nothing was measured)
+    assert s["trials_world_late"] == 0, s["per_trial"]
+    assert all(0.0 < t["sim_lag_max_s"] <= SIM_BEHIND_S for t in s["per_trial"]), s["per_trial"]
     log = read_log(tmp_path / "logs")
     assert "ss/planner/plan" in log and "ss/arm/setpoint" in log and "ss/experiment/outcome" in log
 

@@ -280,3 +280,29 @@ def test_render_refuses_bad_centres() -> None:
         cam.render(np.zeros((2, 2)), rng)
     with pytest.raises(ValueError):
         cam.render(np.full((1, 1, 3), np.nan), rng)
+
+
+def test_string_band_matches_the_whole_box_bit_for_bit() -> None:
+    """Strings are composited in a band along their line; every pixel of the bounding box
+    must come out exactly as compositing the whole box would make it."""
+    import numpy as np
+
+    from swingstrike.procs.sim_stand import camera_config
+    from swingstrike.sim.camera import Camera
+    from swingstrike.sim.config import load_stand_config
+
+    cfg = load_stand_config(None)
+    cam = Camera(camera_config(None), seed=3)
+    rng = np.random.default_rng(11)
+    pivots = [np.asarray(cfg.pivot_m(i), dtype=float) for i in range(2)]
+    drawn = 0
+    for _ in range(200):
+        pivot = pivots[int(rng.integers(2))] + rng.normal(0.0, 0.3, 3)
+        centre = pivot + np.array([*rng.uniform(-0.7, 0.7, 2), -2.2])
+        band = cam._background_f.copy()
+        box = cam._background_f.copy()
+        cam._draw_string(band, centre.copy(), pivot.copy(), band=True)
+        cam._draw_string(box, centre.copy(), pivot.copy(), band=False)
+        assert np.array_equal(band, box)
+        drawn += not np.array_equal(box, cam._background_f)
+    assert drawn > 50           # the strings were in view: the comparison compared something

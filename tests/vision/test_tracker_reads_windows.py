@@ -34,8 +34,12 @@ def test_pixels_outside_the_windows_change_nothing(mode: str) -> None:
         a.reset()
         b.reset()
     predict = None
-    if mode == "fallback":                               # ball 0's prediction misses
-        predict = lambda i, s: (float(truth[i][0]) + (40.0 if i == 0 else 0.0),  # noqa: E731
+    if mode == "fallback":
+        # ball 0's prediction misses its window (1.5 D off: the ball lies outside the
+        # 32 px strip) yet is not so far from the tracker's own continuity (2 D) that the
+        # tracker would overrule it and use its own
+        d_px = 2.0 * a._radius
+        predict = lambda i, s: (float(truth[i][0]) + (1.5 * d_px if i == 0 else 0.0),  # noqa: E731
                                 float(truth[i][1]))
     ra = a.process(image, t, predict)
     rb = b.process(_outside_scrambled(image, ra, np.random.default_rng(1)), t, predict)

@@ -1,0 +1,57 @@
+"""The experiment never counts a trial judged by a world that lagged behind real time."""
+
+from __future__ import annotations
+
+import pytest
+
+from swingstrike.msgs import SimTruth
+from swingstrike.procs.experiment import SIM_BEHIND_S, Experiment, Trial
+from swingstrike.runtime.config import BusConfig, ProcessConfig
+from swingstrike.runtime.node import Node
+
+from conftest import free_port
+
+
+@pytest.fixture
+def experiment():
+    node = Node(ProcessConfig(name="experiment", module="x"),
+                BusConfig(hub=f"tcp/127.0.0.1:{free_port()}"), install_signal_handlers=False,
+                evaluation=True)
+    try:
+        yield Experiment(node, {"operation": "target", "trials": 3, "seed": 5})
+    finally:
+        node.close()
+
+
+def _run_trial(exp: Experiment, index: int, lag_s: float, success: bool) -> Trial:
+    exp.current = Trial(index=index, seed=5 + index, operation="target")
+    exp.trials.append(exp.current)
+    exp.t_done = None
+    exp.on_truth(SimTruth(t_ns=1, trial=index, target_standing=True, world_lag_max_s=lag_s))
+    exp._finish(success, "" if success else "target missed")
+    return exp.current
+
+
+def test_a_lagging_world_voids_a_success(experiment) -> None:
+    ok = _run_trial(experiment, 1, 0.5 * SIM_BEHIND_S, True)
+    void = _run_trial(experiment, 2, 3 * SIM_BEHIND_S, True)
+    miss = _run_trial(experiment, 3, 3 * SIM_BEHIND_S, False)
+    assert ok.success and ok.failure_mode == ""
+    assert not void.success and void.failure_mode.startswith("void: world behind real time")
+    assert "else a success" in void.failure_mode
+    assert not miss.success and "else target missed" in miss.failure_mode
+    s = experiment.summary()
+    assert s["successes"] == 1 and s["trials"] == 3
+    assert s["trials_world_late"] == 2
+    assert s["world_lag_max_s"] == pytest.approx(3 * SIM_BEHIND_S)
+    assert set(s["failures_by_mode"]) == {"void: world behind real time"}
+
+
+def test_lag_is_the_worst_the_stand_reported_during_the_trial(experiment) -> None:
+    experiment.current = Trial(index=1, seed=6, operation="target")
+    experiment.trials.append(experiment.current)
+    for lag in (0.001, 0.004, 0.002):
+        experiment.on_truth(SimTruth(t_ns=1, trial=1, target_standing=True, world_lag_max_s=lag))
+    # a truth message of another trial (the stand has not taken the reset yet) is not this one's
+    experiment.on_truth(SimTruth(t_ns=1, trial=0, target_standing=True, world_lag_max_s=1.0))
+    assert experiment.current.sim_lag_max_s == pytest.approx(0.004)
