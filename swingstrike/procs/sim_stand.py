@@ -124,8 +124,12 @@ class SimStand:
         self._start_clock(now)
         self.pending_events: list = []
         self.pending_trial: tuple[float, Any, ExperimentCommand] | None = None
+        # A physical world is never held up by whoever watches it: a camera whose reader
+        # falls behind loses fields, it does not stop the balls. So the camera cable and the
+        # arm state drop a sample when their link is congested (zenoh would otherwise block
+        # the world's put until a slow subscriber, the recorder say, catches up).
         self.cam_pub = node.publisher(topics.SIM_CAMERA.format(camera=self.camera_name), Frame,
-                                      shm=True)
+                                      shm=True, drop_when_congested=True)
         self.truth_pub = node.publisher(topics.TRUTH, SimTruth)
         node.subscribe(topics.COMMAND, ExperimentCommand, self.on_command)
         # The simulated arm and its controller: the arm driver of this stand.
@@ -133,7 +137,8 @@ class SimStand:
         self.controller = ArmController(ControllerConfig(), ready_configuration(self.arm),
                                         self.arm, t0_s=now)
         self.arm_pub = node.publisher(topics.ARM_STATE, ArmState,
-                                      priority=zenoh.Priority.REAL_TIME)
+                                      priority=zenoh.Priority.REAL_TIME,
+                                      drop_when_congested=True)
         self._racket = sim_racket(self.controller.racket_state())
         node.subscribe(topics.SETPOINT, ArmSetpoint, self.on_setpoint)
         self.lag_since_truth_s = 0.0     # worst lag of an output since the last truth (s)

@@ -109,14 +109,19 @@ class TypedPublisher(Generic[M]):
         self.cls = cls
         self.encoding = encoding_of(cls)
         cc = zenoh.CongestionControl.DROP if drop_when_congested else zenoh.CongestionControl.BLOCK
+        self.drop_when_congested = drop_when_congested
         self._pub = session.declare_publisher(key, encoding=self.encoding, priority=priority,
                                               express=express, congestion_control=cc)
         self._shm: zenoh.shm.ShmProvider | None = None
         if shm_pool_bytes > 0:
             self._shm = zenoh.shm.ShmProvider.default_backend(shm_pool_bytes)
-            self._policy = zenoh.shm.BlockOn(zenoh.shm.GarbageCollect())
+            # A publisher that may drop never waits for a buffer either: while slow
+            # subscribers hold the whole pool, its samples are dropped and counted.
+            self._policy = (zenoh.shm.GarbageCollect() if drop_when_congested
+                            else zenoh.shm.BlockOn(zenoh.shm.GarbageCollect()))
         self.sent = 0
         self.bytes_sent = 0
+        self.dropped = 0              # samples not sent: no shared-memory buffer was free
 
     def put(self, msg: M, data_time_ns: int | None = None) -> None:
         """Serialise and publish; ``data_time_ns`` rides in the attachment for the recorder."""
@@ -127,7 +132,13 @@ class TypedPublisher(Generic[M]):
         """Publish an already serialised ``cls`` message."""
         att = _TIME.pack(data_time_ns if data_time_ns is not None else time.monotonic_ns())
         if self._shm is not None and len(payload) > 4096:
-            buf = self._shm.alloc(len(payload), self._policy)
+            try:
+                buf = self._shm.alloc(len(payload), self._policy)
+            except zenoh.ZError:
+                if not self.drop_when_congested:
+                    raise
+                self.dropped += 1
+                return
             buf[:] = payload
             self._pub.put(buf, attachment=att)
         else:

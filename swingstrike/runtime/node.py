@@ -238,7 +238,8 @@ class Node:
 
     @property
     def dropped(self) -> int:
-        return sum(i.dropped for i in self._inboxes) + self.extra_dropped
+        return (sum(i.dropped for i in self._inboxes) + self.extra_dropped
+                + sum(p.dropped for p in self._publishers))
 
     @property
     def rejected(self) -> int:
