@@ -67,6 +67,7 @@ def process_main(setup: Setup, argv: Sequence[str] | None = None, *,
         node.spin_once(0.0)  # handle what arrived before the stop
         return 0
     finally:
+        gc.unfreeze()     # what the process built is garbage now: let the exit collect it
         closer = getattr(worker, "close", None)
         if callable(closer):
             try:
