@@ -102,6 +102,7 @@ class Node:
         self.run_id = run_id
         self.evaluation = evaluation
         self._stop = threading.Event()
+        self._signalled = False       # set by SIGINT / SIGTERM (see _on_signal)
         self._wake = threading.Event()
         self._inboxes: list[_Inbox] = []
         self._subscribers: list[zenoh.Subscriber] = []
@@ -349,19 +350,23 @@ class Node:
 
     def spin(self) -> None:
         """Run the main loop until stopped."""
-        while not self._stop.is_set():
+        while not (self._signalled or self._stop.is_set()):
             self.spin_once()
 
     @property
     def stopping(self) -> bool:
-        return self._stop.is_set()
+        return self._signalled or self._stop.is_set()
 
     def stop(self) -> None:
         self._stop.set()
         self._wake.set()
 
     def _on_signal(self, signum: int, _frame: Any) -> None:
-        self.stop()
+        # Only a plain flag: a signal handler runs in the main thread between two bytecodes,
+        # possibly while that thread holds the wake Event's lock inside Event.wait, so
+        # Event.set() here could deadlock it. The loop wakes at least every IDLE_WAKE_S and
+        # sees the flag.
+        self._signalled = True
 
     def close(self) -> None:
         """Undeclare everything and close the session explicitly (releases shared memory)."""

@@ -17,12 +17,19 @@ HANG_DELAY_S = 0.4
 
 def test_the_balls_are_re_hung_at_the_commands_start_time(tmp_path: Path, stand_factory) -> None:
     launch, hub = launch_file(tmp_path, template=REPO / "launch.toml")
-    stand = stand_factory(launch, duration=9, args=("--only", "recorder", "sim_stand", "grabber",
-                                                    "tracker"))
+    stand = stand_factory(launch, duration=16, args=("--only", "recorder", "sim_stand",
+                                                     "grabber", "tracker"))
     stand.wait_for(r"started tracker")
     session = client(hub)
+    tracked: list[int] = []
+    session.declare_subscriber("ss/tracker/observations", lambda s: tracked.append(
+        sum(b.found for b in BallObservations.FromString(s.payload.to_bytes()).balls)))
     try:
-        time.sleep(4.0)                               # the background, then tracked balls
+        # the background, then tracked balls: wait for 15 fields with both balls found
+        deadline = time.monotonic() + 12.0
+        while sum(n == 2 for n in tracked) < 15 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert sum(n == 2 for n in tracked) >= 15, stand.output
         sent_ns = time.monotonic_ns()
         start_ns = sent_ns + int(HANG_DELAY_S * 1e9)
         cmd = ExperimentCommand(t_ns=sent_ns, trial=7, operation=Operation.OPERATION_TARGET,
