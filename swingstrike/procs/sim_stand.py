@@ -56,7 +56,6 @@ from swingstrike.sim.world import World
 LATE_STATUS_HOLD_S = 10.0   # the heartbeat status says "behind" this long after a late output
 MAX_STEPS_PER_TICK = 200    # physics steps caught up in one call at most (then it jumps)
 LOOKAHEAD_S = 0.015         # the world is computed this far ahead of the clock (s)
-FLUSH_EARLY_S = 0.0         # an output goes out once its due instant has come, never before
 COARSE_STEPS = 5            # steps merged into one while no contact is possible (5 ms)
 CONTACT_CHECK_AHEAD = 20    # steps one "no contact possible" check covers (arm at rest)
 HISTORY_STEPS = 128         # recent physics steps kept for the camera's exposure samples
@@ -227,11 +226,7 @@ class SimStand:
         message, a trial's start), so every output still comes on its 1 ms grid."""
         t, dt = self.world.t_s, self.dt
         k = min(COARSE_STEPS, int((now - t) / dt + 1e-9))
-        due = [self.next_field_s + 0.5 * self.camera.exposure_s, self.next_arm_s,
-               self.next_truth_s]
-        if self.pending_trial is not None:
-            due.append(self.pending_trial[0])
-        for d in due:
+        for d in self._next_instants_s():
             if d > t:
                 k = min(k, max(1, math.ceil((d - t) / dt - 1e-9)))
         if k <= 1:
@@ -255,9 +250,17 @@ class SimStand:
             return self.world.t_s
         return self.world.t_s + self.dt * math.ceil(ahead / self.dt - 1e-9)
 
-    def _field_due_s(self) -> float:
-        """When the next field is complete: its exposure has ended, on the step grid."""
-        return self._on_step_grid(self.next_field_s + 0.5 * self.camera.exposure_s)
+    def _field_end_s(self) -> float:
+        """When the next field's exposure ends (s): it is complete then."""
+        return self.next_field_s + 0.5 * self.camera.exposure_s
+
+    def _next_instants_s(self) -> list[float]:
+        """The next instants something falls due (s): the next field's end of exposure, the
+        next arm state, the next truth message and a pending trial's start."""
+        due = [self._field_end_s(), self.next_arm_s, self.next_truth_s]
+        if self.pending_trial is not None:
+            due.append(self.pending_trial[0])
+        return due
 
     def _note_lag(self, due_s: float) -> None:
         """One output went out now, ``due_s`` being when the world should have sent it."""
@@ -307,7 +310,7 @@ class SimStand:
             steps += k
             self.after_step()
             # a field is complete once its exposure has ended
-            if self.world.t_s >= self.next_field_s + 0.5 * self.camera.exposure_s - 1e-9:
+            if self.world.t_s >= self._field_end_s() - 1e-9:
                 self.publish_field(self.next_field_s, self.world.t_s)
                 self.next_field_s += self.field_period_s
         if self.pending_trial is not None and self.world.t_s >= self.pending_trial[0] - 1e-9:
@@ -322,11 +325,7 @@ class SimStand:
             self.late_until_s = 0.0
             self.node.status = "ok"
         # wake for the next queued output, or in time to compute the next one ahead
-        due = [self._field_due_s(), self._on_step_grid(self.next_arm_s),
-               self._on_step_grid(self.next_truth_s)]
-        if self.pending_trial is not None:
-            due.append(self._on_step_grid(self.pending_trial[0]))
-        wake = min(due) - self.lookahead_s
+        wake = min(map(self._on_step_grid, self._next_instants_s())) - self.lookahead_s
         return min(self.outbox[0][0], wake) if self.outbox else wake
 
     def on_setpoint(self, sp: ArmSetpoint) -> None:
@@ -417,7 +416,7 @@ class SimStand:
         published_ns, a truth message's world_lag_max_s (the worst lag since the last one,
         its own included)."""
         out = self.outbox
-        while out and out[0][0] <= time.monotonic() + FLUSH_EARLY_S:
+        while out and out[0][0] <= time.monotonic():      # never before its due instant
             due, pub, msg, t_ns = out.popleft()
             if pub is self.cam_pub:
                 msg.header.published_ns = time.monotonic_ns()

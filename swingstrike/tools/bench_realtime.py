@@ -475,11 +475,6 @@ def bench_isolation(quick: bool = False) -> dict[str, Any]:
 
 # -- load: a campaign quiet and beside two busy processes ------------------------------------
 
-def _busy_loop() -> None:
-    while True:
-        pass
-
-
 def campaign(operation: str, trials: int, seed: int, tmp: Path, *,
              busy_processes: int = 0) -> dict[str, Any]:
     """A seeded campaign of ``operation`` on the default stand; ``busy_processes`` spinning
