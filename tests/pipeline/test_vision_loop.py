@@ -106,7 +106,8 @@ def test_tracker_reads_a_video_file_through_the_opencv_source(tmp_path: Path,
     text = text.replace(grabber.group(0), "")
     text = text.replace('[process.tracker]\n', '[process.tracker]\nwait_ready = true\n')
     launch.write_text(text + "\n" + grabber.group(0))
-    stand = stand_factory(launch, duration=9, args=("--only", "recorder", "grabber", "tracker"))
+    # 4 s of video after a startup of up to ~8 s (the tracker waits for its numba kernels)
+    stand = stand_factory(launch, duration=16, args=("--only", "recorder", "grabber", "tracker"))
     assert stand.wait(90) == 0, stand.output
     assert "video" in stand.output and "ended" in stand.output
     log = read_log(tmp_path / "logs")
