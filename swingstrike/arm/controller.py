@@ -89,12 +89,20 @@ class ArmController:
     """
 
     def __init__(self, config: ControllerConfig | None, q0: ArrayLike,
-                 arm: Puma560 | None = None, t0_s: float = 0.0) -> None:
+                 arm: Puma560 | None = None, t0_s: float = 0.0, compiled: bool = True) -> None:
+        """``compiled``: take servo steps with the compiled kernel (the default) or with
+        the numpy reference it is tested against."""
         self.config = config if config is not None else ControllerConfig()
         self.arm = arm if arm is not None else Puma560()
         lim = self.arm.limits
-        self._q_min, self._q_max = lim.q_min, lim.q_max
-        self._v_max, self._a_max = lim.dq_max, lim.ddq_max
+        as_f64 = np.ascontiguousarray
+        self._q_min, self._q_max = as_f64(lim.q_min, float), as_f64(lim.q_max, float)
+        self._v_max, self._a_max = as_f64(lim.dq_max, float), as_f64(lim.ddq_max, float)
+        # the compiled servo step, imported here: only a process that simulates an arm pays
+        # for numba (~0.5 s to import)
+        from swingstrike.arm.kernels import servo_step_kernel
+        self._kernel = servo_step_kernel
+        self._servo = self._servo_step if compiled else self._servo_step_reference
         q = np.asarray(q0, dtype=float).reshape(-1)
         if q.shape != (N_JOINTS,) or not np.all(np.isfinite(q)):
             raise ValueError("q0 must be 6 finite joint angles")
@@ -184,6 +192,20 @@ class ArmController:
         return np.where(use_quad, a_quad, a_lin)
 
     def _servo_step(self, h: float) -> None:
+        """One servo step of ``h`` s: the compiled kernel (swingstrike.arm.kernels), the
+        same arithmetic as :meth:`_servo_step_reference` joint by joint."""
+        tracking = self._mode == "tracking"
+        settled = self._kernel(self._q, self._dq, self._ddq, self._ref, tracking,
+                               self.config.servo_omega_rad_s, h, self._q_min, self._q_max,
+                               self._v_max, self._a_max)
+        if settled:
+            if tracking:
+                self._q = self._ref.copy()
+                self._ddq = np.zeros(N_JOINTS)
+            self._dq = np.zeros(N_JOINTS)
+
+    def _servo_step_reference(self, h: float) -> None:
+        """The servo step in numpy, the readable form of the kernel (tested against it)."""
         if self._mode == "tracking":
             w = self.config.servo_omega_rad_s
             a_des = w * w * (self._ref - self._q) - 2.0 * w * self._dq
@@ -265,7 +287,7 @@ class ArmController:
                 # a sliver of time (irregular callers): nothing measurable moves
                 self._t = t_to
                 break
-            self._servo_step(h)
+            self._servo(h)
             self._servo_steps += 1
             self._t += h
         self._take_effective()

@@ -6,10 +6,14 @@ and strikes on its own; this process (an evaluation process: it reads ss/sim/tru
 the outcome from the simulator's impact events, prints the trial's timeline and publishes
 an ss/experiment/outcome. After the last trial it writes the summary and exits, which ends
 the run. The stand reports in every truth message how late its world's outputs went out
-(``world_lag_max_s``); a trial during which the world was more than ``WORLD_LATE_S`` (5 ms)
-behind real time is void: it never counts as a success (failure mode "void: world behind
-real time"), since the pipeline then acted on a stalled world. The summary counts them
-("trials_world_late") and gives the worst lag of the campaign.
+(``world_lag_max_s``) and how many setpoints reached it after their moment
+(``setpoints_late``). A trial is void (it never counts as a success) if a setpoint came
+after its moment, since the world's physics then differed from the stand's (failure mode
+"void: setpoint after its moment"), or if an output went out more than ``WORLD_VOID_S``
+(one field period) late (failure mode "void: world behind real time"), since the pipeline
+then saw a slower camera than the stand's. The summary counts the trials with any output
+later than ``WORLD_LATE_S`` (5 ms, "trials_world_late"), the void ones ("trials_void") and
+gives the worst lag of the campaign.
 
 params: operation ("target" | "ball" | "combo"), trials (10), seed (1), trial_timeout_s
 (15), verdict_after_strike_s (4: a strike that has not succeeded by then has failed),
@@ -36,7 +40,7 @@ from swingstrike.msgs.planning_pb2 import Operation
 from swingstrike.runtime import topics
 from swingstrike.runtime.node import Node
 from swingstrike.runtime.process import process_main
-from swingstrike.sim import WORLD_LATE_S
+from swingstrike.sim import WORLD_LATE_S, WORLD_VOID_S
 from swingstrike.sim.config import load_stand_config
 from swingstrike.wire import model_from_msg
 
@@ -67,6 +71,7 @@ class Trial:
     strike_position_error_m: float | None = None
     last_refusal: str = ""
     sim_lag_max_s: float = 0.0      # worst lag of the simulated world behind real time (s)
+    setpoints_late: int = 0         # setpoints that reached the world after their moment
     events: list[str] = field(default_factory=list)
 
 
@@ -100,6 +105,7 @@ class Experiment:
         self.trials: list[Trial] = []
         self._seq_event = ""
         self._seq_event_at_reset = ""
+        self._setpoints_late_at_start: int | None = None   # the stand's count as a trial began
         self.current: Trial | None = None
         self.t_reset = 0.0
         self.t_done: float | None = None
@@ -124,6 +130,7 @@ class Experiment:
         start_ns = sent_ns + int(self.hang_delay_s * 1e9)
         self.t_reset = start_ns * 1e-9
         self._seq_event_at_reset = self._seq_event
+        self._setpoints_late_at_start = None
         self.t_done = None
         self.plan = None
         self.racket_hit_t = None
@@ -138,10 +145,14 @@ class Experiment:
         tr = self.current
         if tr is None or self.t_done is not None:
             return
-        if tr.sim_lag_max_s > SIM_BEHIND_S:
+        void = ""
+        if tr.setpoints_late:
+            void = f"void: setpoint after its moment ({tr.setpoints_late})"
+        elif tr.sim_lag_max_s > WORLD_VOID_S:
+            void = f"void: world behind real time ({tr.sim_lag_max_s * 1e3:.0f} ms)"
+        if void:
             success = False
-            mode = (f"void: world behind real time ({tr.sim_lag_max_s * 1e3:.0f} ms)"
-                    + (f", else {mode}" if mode else ", else a success"))
+            mode = void + (f", else {mode}" if mode else ", else a success")
         tr.success = success
         tr.failure_mode = "" if success else mode
         tr.outcome_s = time.monotonic() - self.t_reset
@@ -238,6 +249,9 @@ class Experiment:
         if tr is None or self.t_done is not None or truth.trial != tr.index:
             return                      # the stand has not taken this trial's reset yet
         tr.sim_lag_max_s = max(tr.sim_lag_max_s, truth.world_lag_max_s)
+        if self._setpoints_late_at_start is None:
+            self._setpoints_late_at_start = truth.setpoints_late
+        tr.setpoints_late = truth.setpoints_late - self._setpoints_late_at_start
         for ev in truth.events:
             tr.events.append(f"{ev.t_s - self.t_reset:.3f} {ev.kind} {ev.bodies}")
             bodies = ev.bodies.split("-")
@@ -305,19 +319,24 @@ class Experiment:
                 "success_rate": len(succ) / len(done) if done else 0.0,
                 "failures_by_mode": modes, "seed": self.seed,
                 "trials_world_late": sum(lag > SIM_BEHIND_S for lag in lags),
+                "trials_void": sum(t.failure_mode.startswith("void:") for t in done),
+                "setpoints_late": sum(t.setpoints_late for t in done),
                 "world_lag_max_s": max(lags, default=0.0),
                 "strike_time_error_s": stats(te), "strike_position_error_m": stats(pe),
                 "per_trial": [asdict(t) for t in done]}
 
     def write_summary(self) -> None:
         s = self.summary()
-        late = s["trials_world_late"]
-        self.node.log("error" if late else "info",
+        late, void = s["trials_world_late"], s["trials_void"]
+        self.node.log("error" if void else "info",
                       f"{s['operation']}: {s['successes']}/{s['trials']} succeeded "
                       f"({100 * s['success_rate']:.0f}%); failures {s['failures_by_mode']}; "
                       f"simulated world at worst {s['world_lag_max_s'] * 1e3:.1f} ms behind real "
-                      f"time" + (f", {late} trial(s) VOID because it fell behind by more than "
-                                 f"{SIM_BEHIND_S * 1e3:.0f} ms" if late else ""))
+                      f"time, {late} trial(s) with an output more than "
+                      f"{SIM_BEHIND_S * 1e3:.0f} ms late"
+                      + (f", {void} trial(s) VOID (world behind by more than "
+                         f"{WORLD_VOID_S * 1e3:.0f} ms or a setpoint after its moment)"
+                         if void else ""))
         if self.summary_path is not None:
             self.summary_path.parent.mkdir(parents=True, exist_ok=True)
             self.summary_path.write_text(json.dumps(s, indent=2))

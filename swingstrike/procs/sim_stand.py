@@ -36,6 +36,7 @@ import numpy as np
 import zenoh
 
 from swingstrike.arm.stand_arm import ready_configuration
+from swingstrike.arm.kernels import warm_up as warm_up_servo
 from swingstrike.arm.controller import ArmController, ControllerConfig
 from swingstrike.arm.puma560 import Puma560
 from swingstrike.arm.stand_arm import load_arm
@@ -47,7 +48,7 @@ from swingstrike.msgs.planning_pb2 import Operation
 from swingstrike.runtime import topics
 from swingstrike.runtime.node import Node
 from swingstrike.runtime.process import process_main
-from swingstrike.sim import WORLD_LATE_S
+from swingstrike.sim import WORLD_LATE_S, WORLD_VOID_S
 from swingstrike.sim.camera import Camera, CameraConfig
 from swingstrike.sim.config import StandConfig, load_stand_config
 from swingstrike.sim.trial import draw_trial
@@ -58,6 +59,9 @@ MAX_STEPS_PER_TICK = 200    # physics steps caught up in one call at most (then 
 LOOKAHEAD_S = 0.015         # the world is computed this far ahead of the clock (s)
 COARSE_STEPS = 5            # steps merged into one while no contact is possible (5 ms)
 CONTACT_CHECK_AHEAD = 20    # steps one "no contact possible" check covers (arm at rest)
+RENDER_GUARD_MIN_S = 0.0005  # a render is put off when an output is due sooner than the
+RENDER_MARGIN = 1.5          # 80th pct of recent renders x RENDER_MARGIN + RENDER_GUARD_MIN_S (s)
+RENDER_HISTORY = 25          # renders that estimate how long the next one takes
 HISTORY_STEPS = 128         # recent physics steps kept for the camera's exposure samples
 
 OPERATIONS = {Operation.OPERATION_TARGET: "target", Operation.OPERATION_BALL: "ball",
@@ -135,6 +139,7 @@ class SimStand:
         self.arm = load_arm(stand_path)
         self.controller = ArmController(ControllerConfig(), ready_configuration(self.arm),
                                         self.arm, t0_s=now)
+        warm_up_servo()   # the compiled servo step, loaded now rather than at the first strike
         self.arm_pub = node.publisher(topics.ARM_STATE, ArmState,
                                       priority=zenoh.Priority.REAL_TIME,
                                       drop_when_congested=True)
@@ -148,6 +153,9 @@ class SimStand:
         self.lookahead_s = min(float(params.get("lookahead_s", LOOKAHEAD_S)),
                                self.controller.config.command_latency_s)
         self.late_outputs = 0
+        self.setpoints_late = 0          # setpoints that came after their moment (truth)
+        self._last_setpoint_sent_s = -math.inf
+        self.render_s: deque[float] = deque(maxlen=RENDER_HISTORY)   # recent render times (s)
         self.late_until_s = 0.0
         self.last_late_log_s = -math.inf
         self._racket_at_motion = self.controller.motion_count
@@ -276,8 +284,9 @@ class SimStand:
                 self.last_late_log_s = now
                 self.node.log("error", f"the simulated world is {lag_s * 1e3:.1f} ms behind "
                                        f"real time ({self.late_outputs} late outputs so far): "
-                                       "trials now are judged void; free a core or lower the "
-                                       "field rate")
+                                       f"a trial with an output more than "
+                                       f"{WORLD_VOID_S * 1e3:.0f} ms late is void; free a core "
+                                       "or lower the field rate")
 
     def tick(self) -> float:
         """Send what is due, advance the world to ``lookahead_s`` ahead of now (queueing
@@ -296,25 +305,27 @@ class SimStand:
         if not self.clock_started:
             self.clock_started = True
             self._start_clock(now)
-        self.flush_due()
         horizon = now + self.lookahead_s
         steps = 0
-        while self.world.t_s + self.dt <= horizon and steps < MAX_STEPS_PER_TICK:
+        deferred = False
+        while True:
             if self.pending_trial is not None and self.world.t_s >= self.pending_trial[0] - 1e-9:
                 self._hang_pending_trial()
             self.flush_due()          # outputs due while the world computes ahead go out
+            # a field is complete once its exposure has ended: render it before going on
+            if self.world.t_s >= self._field_end_s() - 1e-9:
+                if not self._render_when_safe():
+                    deferred = True   # the world waits here until that output is out
+                    break
+                continue
+            if self.world.t_s + self.dt > horizon or steps >= MAX_STEPS_PER_TICK:
+                break
             k = self._steps_to_take(horizon)
             events = self.world.step(k * self.dt, self.racket_state(), max_substep_s=k * self.dt)
             self.pending_events.extend(events)
             self._remember_step()
             steps += k
             self.after_step()
-            # a field is complete once its exposure has ended
-            if self.world.t_s >= self._field_end_s() - 1e-9:
-                self.publish_field(self.next_field_s, self.world.t_s)
-                self.next_field_s += self.field_period_s
-        if self.pending_trial is not None and self.world.t_s >= self.pending_trial[0] - 1e-9:
-            self._hang_pending_trial()
         if steps >= MAX_STEPS_PER_TICK:
             # Far behind (the machine stalled): jump rather than spiral; counted.
             self.node.extra_dropped += 1
@@ -324,15 +335,64 @@ class SimStand:
         if self.late_until_s and time.monotonic() > self.late_until_s:
             self.late_until_s = 0.0
             self.node.status = "ok"
+        if deferred:
+            return self.outbox[0][0]
         # wake for the next queued output, or in time to compute the next one ahead
         wake = min(map(self._on_step_grid, self._next_instants_s())) - self.lookahead_s
         return min(self.outbox[0][0], wake) if self.outbox else wake
 
+    def _render_when_safe(self) -> bool:
+        """Render the field whose exposure the world has just completed, unless another
+        output falls due before the render would end (while its own is not yet that
+        close): a render takes a few milliseconds, and the world, ahead of the clock, can
+        wait for that output to go out first. True if it rendered."""
+        now = time.monotonic()
+        guard = self._render_guard_s()
+        own_due = self.world.t_s
+        if self.outbox and self.outbox[0][0] - now < guard and own_due - now > guard:
+            return False
+        t0 = time.monotonic()
+        self.publish_field(self.next_field_s, own_due)
+        self.render_s.append(time.monotonic() - t0)
+        self.next_field_s += self.field_period_s
+        return True
+
+    def _render_guard_s(self) -> float:
+        """How long a render may take (s): the 80th percentile of the recent ones, with a
+        margin (one render the machine stalled must not make every later one look long)."""
+        if not self.render_s:
+            return RENDER_GUARD_MIN_S
+        recent = sorted(self.render_s)
+        return RENDER_MARGIN * recent[int(0.8 * (len(recent) - 1))] + RENDER_GUARD_MIN_S
+
     def on_setpoint(self, sp: ArmSetpoint) -> None:
-        """A setpoint from the sequencer, received now (the controller adds its latency)."""
-        if not self.controller.command(time.monotonic(), list(sp.q)):
+        """A setpoint from the sequencer, sent at ``sp.t_ns``; the controller adds its
+        command latency to that.
+
+        The world's physics must not depend on when this process got the CPU: a setpoint
+        that waited in the inbox (the process was descheduled, the machine busy) still
+        takes effect at sent + latency, so the arm moves as it would have. The sender's
+        stamp is taken as it is only within [world time - latency, now]: never from the
+        future, and never so old that its moment has already been computed, which would
+        rewrite the past. A setpoint that arrives after its moment (the world had computed
+        beyond it) is counted in ``setpoints_late`` (truth): the physics of that trial
+        then did change, and evaluation voids it.
+        """
+        now = time.monotonic()
+        latency = self.controller.config.command_latency_s
+        sent = min(sp.t_ns * 1e-9, now)
+        earliest = self.world.t_s - latency      # takes effect no earlier than the world's now
+        if sent < earliest:
+            self.setpoints_late += 1
+            self.node.log("warning", f"setpoint {sp.seq} came {(now - sent) * 1e3:.0f} ms after "
+                                     f"it was sent, after its moment: the world had computed "
+                                     f"beyond it ({self.setpoints_late} so far)")
+            sent = earliest
+        sent = max(sent, self._last_setpoint_sent_s)
+        if not self.controller.command(sent, list(sp.q)):
             raise ValueError(f"setpoint {sp.seq} rejected by the controller: "
                              f"{self.controller.last_rejection}")
+        self._last_setpoint_sent_s = sent
 
     def racket_state(self) -> RacketState:
         return self._racket
@@ -423,6 +483,7 @@ class SimStand:
             self._note_lag(due)
             if pub is self.truth_pub:
                 msg.world_lag_max_s = self.lag_since_truth_s
+                msg.setpoints_late = self.setpoints_late
                 self.lag_since_truth_s = 0.0
             pub.put(msg, t_ns)
 

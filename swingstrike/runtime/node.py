@@ -28,6 +28,7 @@ from swingstrike.msgs.system_pb2 import LogLevel
 from swingstrike.runtime import topics
 from swingstrike.runtime.bus import (MalformedMessage, TypedPublisher, decode, open_session)
 from swingstrike.runtime.config import BusConfig, ProcessConfig
+from swingstrike.runtime.idle_gc import IdleCollector
 from swingstrike.runtime.realtime import pin_to_cores, request_fifo
 from swingstrike.runtime.stats import Window
 
@@ -108,6 +109,8 @@ class Node:
         self._subscribers: list[zenoh.Subscriber] = []
         self._publishers: list[TypedPublisher] = []
         self._timers: list[_Timer] = []
+        # the collector runs in the loop's idle time once process_main hands it over
+        self.collector = IdleCollector()
         self._t_start = time.monotonic()
         self._processing_us = Window()
         self._latency_us = Window()
@@ -323,6 +326,9 @@ class Node:
         """Wait for messages or the next timer, then handle everything pending."""
         now = time.monotonic()
         next_timer = min((t.next_s for t in self._timers), default=now + timeout_s)
+        if self.collector.active and not self._wake.is_set():
+            self.collector.collect_if_due(min(timeout_s, next_timer - now))
+            now = time.monotonic()
         self._wake.wait(max(0.0, min(timeout_s, next_timer - now)))
         self._wake.clear()
         for inbox in self._inboxes:

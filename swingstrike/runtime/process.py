@@ -63,10 +63,13 @@ def process_main(setup: Setup, argv: Sequence[str] | None = None, *,
         # pinocchio, numpy and the protobuf descriptors (a real-time loop must not stall).
         gc.collect()
         gc.freeze()
+        # and what the loop makes is collected while the loop waits, not in its work
+        node.collector.take_over()
         node.spin()
         node.spin_once(0.0)  # handle what arrived before the stop
         return 0
     finally:
+        node.collector.give_back()
         gc.unfreeze()     # what the process built is garbage now: let the exit collect it
         closer = getattr(worker, "close", None)
         if callable(closer):

@@ -221,3 +221,41 @@ def test_motion_count_moves_only_with_the_joints() -> None:
     count = a.motion_count
     a.advance(t + 2.0)
     assert a.motion_count == count
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), jump_rad=st.floats(0.01, 4.0))
+def test_compiled_servo_step_matches_the_numpy_reference_to_the_bit(seed: int,
+                                                                     jump_rad: float) -> None:
+    """The compiled servo step (swingstrike.arm.kernels) and the numpy reference give the
+    same joint states to the bit: tracking, saturated speed and acceleration, braking at
+    the position limits (targets beyond them), the watchdog's brake and settling."""
+    rng = np.random.default_rng(seed)
+    cfg = ControllerConfig(command_latency_s=0.02, watchdog_timeout_s=0.05)
+    fast = ArmController(cfg, Q0, ARM, compiled=True)
+    ref = ArmController(cfg, Q0, ARM, compiled=False)
+    t = 0.0
+    moved = 0
+    for burst in range(4):
+        target = Q0 + rng.uniform(-jump_rad, jump_rad, 6)     # often past a limit
+        for k in range(40):                                    # a 4 ms setpoint stream
+            t += 4e-3
+            for ctl in (fast, ref):
+                ctl.command(t, target)
+                ctl.advance(t)
+            a, b = fast.state, ref.state
+            np.testing.assert_array_equal(a.q, b.q)
+            np.testing.assert_array_equal(a.dq, b.dq)
+            np.testing.assert_array_equal(a.ddq, b.ddq)
+            assert a.mode == b.mode
+        t_end = t + 0.4                                        # silence: the watchdog brakes
+        while t < t_end:
+            t += 1e-3
+            fast.advance(t)
+            ref.advance(t)
+        a, b = fast.state, ref.state
+        np.testing.assert_array_equal(a.q, b.q)
+        np.testing.assert_array_equal(a.dq, b.dq)
+        assert a.mode == b.mode == "watchdog"
+        moved = fast.motion_count
+    assert moved == ref.motion_count and moved > 100

@@ -1,4 +1,5 @@
-"""The experiment never counts a trial judged by a world that lagged behind real time."""
+"""The experiment never counts a trial whose world differed from the stand's: a setpoint
+that reached it after its moment, or an output a field period late."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import pytest
 
 from swingstrike.msgs import SimTruth
 from swingstrike.procs.experiment import SIM_BEHIND_S, Experiment, Trial
+from swingstrike.sim import WORLD_VOID_S
 from swingstrike.runtime.config import BusConfig, ProcessConfig
 from swingstrike.runtime.node import Node
 
@@ -23,28 +25,40 @@ def experiment():
         node.close()
 
 
-def _run_trial(exp: Experiment, index: int, lag_s: float, success: bool) -> Trial:
+def _run_trial(exp: Experiment, index: int, lag_s: float, success: bool,
+               setpoints_late: int = 0) -> Trial:
     exp.current = Trial(index=index, seed=5 + index, operation="target")
     exp.trials.append(exp.current)
     exp.t_done = None
-    exp.on_truth(SimTruth(t_ns=1, trial=index, target_standing=True, world_lag_max_s=lag_s))
+    exp._setpoints_late_at_start = None
+    before = exp.last_truth.setpoints_late if exp.last_truth is not None else 0
+    for late in (before, before + setpoints_late):
+        exp.on_truth(SimTruth(t_ns=1, trial=index, target_standing=True, world_lag_max_s=lag_s,
+                              setpoints_late=late))
     exp._finish(success, "" if success else "target missed")
     return exp.current
 
 
-def test_a_lagging_world_voids_a_success(experiment) -> None:
+def test_a_world_that_differed_voids_a_success(experiment) -> None:
+    experiment.n_trials = 5
     ok = _run_trial(experiment, 1, 0.5 * SIM_BEHIND_S, True)
-    void = _run_trial(experiment, 2, 3 * SIM_BEHIND_S, True)
-    miss = _run_trial(experiment, 3, 3 * SIM_BEHIND_S, False)
+    late = _run_trial(experiment, 2, 3 * SIM_BEHIND_S, True)      # late, not a field late
+    void = _run_trial(experiment, 3, 2 * WORLD_VOID_S, True)
+    miss = _run_trial(experiment, 4, 2 * WORLD_VOID_S, False)
+    moved = _run_trial(experiment, 5, 0.5 * SIM_BEHIND_S, True, setpoints_late=2)
     assert ok.success and ok.failure_mode == ""
+    assert late.success and late.failure_mode == ""
     assert not void.success and void.failure_mode.startswith("void: world behind real time")
     assert "else a success" in void.failure_mode
     assert not miss.success and "else target missed" in miss.failure_mode
+    assert not moved.success and moved.setpoints_late == 2
+    assert moved.failure_mode.startswith("void: setpoint after its moment (2)")
     s = experiment.summary()
-    assert s["successes"] == 1 and s["trials"] == 3
-    assert s["trials_world_late"] == 2
-    assert s["world_lag_max_s"] == pytest.approx(3 * SIM_BEHIND_S)
-    assert set(s["failures_by_mode"]) == {"void: world behind real time"}
+    assert s["successes"] == 2 and s["trials"] == 5
+    assert s["trials_world_late"] == 3 and s["trials_void"] == 3 and s["setpoints_late"] == 2
+    assert s["world_lag_max_s"] == pytest.approx(2 * WORLD_VOID_S)
+    assert set(s["failures_by_mode"]) == {"void: world behind real time",
+                                          "void: setpoint after its moment"}
 
 
 def test_lag_is_the_worst_the_stand_reported_during_the_trial(experiment) -> None:

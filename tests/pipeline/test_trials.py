@@ -14,6 +14,7 @@ import zenoh
 from swingstrike.arm.stand_arm import load_arm
 from swingstrike.msgs import ArmSetpoint, ArmState, StrikePlan
 from swingstrike.procs.experiment import SIM_BEHIND_S
+from swingstrike.sim import WORLD_VOID_S
 from swingstrike.runtime.bus import encoding_of
 
 from conftest import REPO, client, launch_file, read_log
@@ -45,18 +46,18 @@ def test_operation_1_trials_end_to_end(tmp_path: Path, stand_factory) -> None:
         # of ms when the estimate is off along the ball's track)
         assert abs(t["strike_time_error_s"]) < 0.1, why
     assert struck >= 1, s["per_trial"]
-    # one trial of two succeeded; a trial the world's lag voided counts by what it would
-    # have been (on this virtual machine the world is above 5 ms in ~1 trial in 6, which is
-    # a figure for the campaigns and the bench, not for a test)
+    # one trial of two succeeded; a void trial counts by what it would have been (how often
+    # the world is late on a machine is a figure for the campaigns and the bench, not a test)
     would = [t for t in s["per_trial"]
              if t["success"] or t["failure_mode"].endswith("else a success")]
     assert would, s["per_trial"]
     # the stand's own real-time check: every trial's lag was measured (exactly 0 would
-    # mean it was not), and every trial above the bar was voided, none above it a success
+    # mean it was not), and a trial is void exactly when its world differed from the
+    # stand's (a setpoint after its moment, or an output a field period late)
     for t in s["per_trial"]:
         assert t["sim_lag_max_s"] > 0.0, t
-        late = t["sim_lag_max_s"] > SIM_BEHIND_S
-        assert late == t["failure_mode"].startswith("void: world behind real time"), t
+        differed = t["setpoints_late"] > 0 or t["sim_lag_max_s"] > WORLD_VOID_S
+        assert differed == t["failure_mode"].startswith("void:"), t
     assert s["trials_world_late"] == sum(t["sim_lag_max_s"] > SIM_BEHIND_S for t in s["per_trial"])
     log = read_log(tmp_path / "logs")
     assert "ss/planner/plan" in log and "ss/arm/setpoint" in log and "ss/experiment/outcome" in log
