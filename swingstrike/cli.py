@@ -14,6 +14,7 @@ DEFAULT_LAUNCH = REPO / "launch.toml"
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from rich.console import Console
+    from rich.text import Text
 
     from swingstrike.runtime.config import LaunchError, load_launch
     from swingstrike.supervisor import Supervisor
@@ -21,14 +22,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
     console = Console()
     if not console.is_terminal:
         console = Console(width=160)
+
+    def refuse(text: str) -> int:
+        """One line "error: TEXT" (never wrapped, TEXT not read as markup), exit status 2."""
+        console.print(Text("error: ", style="bold red") + Text(text), soft_wrap=True,
+                      highlight=False)
+        return 2
+
     try:
         launch = load_launch(args.launch)
     except LaunchError as exc:
-        console.print(f"[bold red]error:[/] {exc}")
-        return 2
+        return refuse(str(exc))
     if args.duration is not None and args.duration <= 0:
-        console.print("[bold red]error:[/] --duration must be positive")
-        return 2
+        return refuse("--duration must be positive")
     log_dir = Path(args.log_dir or launch.supervisor.log_dir)
     run_id = time.strftime("run-%Y%m%d-%H%M%S")
     extra: dict[str, list[str]] = {}
@@ -36,12 +42,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.op is not None:
         names = [p.name for p in launch.processes]
         if "experiment" not in names:
-            console.print(f"[bold red]error:[/] {launch.path} has no [process.experiment]; "
-                          "--op needs one")
-            return 2
+            return refuse(f"{launch.path} has no [process.experiment]; --op needs one")
         if args.trials < 1:
-            console.print("[bold red]error:[/] --trials must be at least 1")
-            return 2
+            return refuse("--trials must be at least 1")
         params = {"operation": args.op, "trials": args.trials, "seed": args.seed}
         if args.summary is not None:
             params["summary"] = str(args.summary.resolve())
@@ -52,24 +55,24 @@ def _cmd_run(args: argparse.Namespace) -> int:
     for item in args.set or []:
         name, dot, rest = item.partition(".")
         if not dot or "=" not in rest or name not in {p.name for p in launch.processes}:
-            console.print(f"[bold red]error:[/] --set {item!r}: expected PROC.KEY=VALUE with PROC "
-                          f"one of {', '.join(p.name for p in launch.processes)}")
-            return 2
+            return refuse(f"--set {item!r}: expected PROC.KEY=VALUE with PROC one of "
+                          f"{', '.join(p.name for p in launch.processes)}")
         extra.setdefault(name, []).extend(["--param", rest])
     if args.only:
         unknown = sorted(set(args.only) - {p.name for p in launch.processes})
         if unknown:
-            console.print(f"[bold red]error:[/] --only: no process {', '.join(unknown)} in "
-                          f"{launch.path} (have: {', '.join(p.name for p in launch.processes)})")
-            return 2
+            return refuse(f"--only: no process {', '.join(unknown)} in {launch.path} "
+                          f"(have: {', '.join(p.name for p in launch.processes)})")
     sup = Supervisor(launch, log_dir=log_dir, run_id=run_id, duration_s=args.duration,
                      console=console, live=False if args.no_live else None, extra_args=extra,
                      enable=enable, only=tuple(args.only or ()))
     try:
-        status = sup.run()
-    except RuntimeError as exc:
-        console.print(f"[bold red]error:[/] {exc}")
-        return 2
+        status = sup.run()   # checks every process's params before it starts any
+    except (LaunchError, RuntimeError) as exc:   # LaunchError: a bad param (ParamsError)
+        return refuse(str(exc))
+    except KeyboardInterrupt:    # Ctrl-C while the params were checked: nothing started
+        console.print("interrupted")
+        return 130
     mcap = log_dir / f"{run_id}.mcap"
     if mcap.exists():
         console.print(f"log: {mcap} ({mcap.stat().st_size / 1e6:.1f} MB)")
@@ -100,7 +103,7 @@ def _cmd_log_info(args: argparse.Namespace) -> int:
 
     console, err = consoles()
     try:
-        return cmd_info(args.log, args.json, console)
+        return cmd_info(args.log, args.json, console)   # every segment of the log
     except LogError as exc:
         return report_error(err, exc)
     except BrokenPipeError:  # `log info --json | head`
@@ -119,31 +122,43 @@ def _cmd_log_recover(args: argparse.Namespace) -> int:
 
 
 def _cmd_log_render(args: argparse.Namespace) -> int:
-    from swingstrike.tools.logs import LogError, consoles, report_error
+    from swingstrike.tools.logs import LogError, consoles, report_error, resolve_log
     from swingstrike.tools.render_log import cmd_render
 
     console, err = consoles()
     try:
-        return cmd_render(args.log, args.topic, args.index, args.output, args.annotations,
+        # the log's first file (a run directory resolves to it); its segments are read too
+        return cmd_render(resolve_log(args.log), args.topic, args.index, args.output, args.annotations,
                           args.scale, args.max_dt, console, err)
     except LogError as exc:
         return report_error(err, exc)
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from swingstrike.tools.logs import LogError, consoles, report_error
+    from swingstrike.tools.logs import LogError, consoles, find_segments, report_error
     from swingstrike.tools.replay import ReplayError, ReplayOptions, Selection, run_replay
 
     console, err = consoles()
+    try:
+        segments = find_segments(args.log)   # LOG: a log's first file or its run directory
+    except LogError as exc:
+        return report_error(err, exc)
+    log = segments[0]
     if args.replace:
         from swingstrike.tools.replace import run_replace
+        if len(segments) > 1:
+            # the comparison reads the recorded outputs from one file
+            return report_error(err, LogError(
+                f"{log}: --replace needs a log of one file; this one has {len(segments)} "
+                f"segments ({', '.join(p.name for p in segments)}): the recorder was "
+                "restarted during the run"))
         try:
-            return run_replace(args.log, args.replace, args.launch or DEFAULT_LAUNCH,
+            return run_replace(log, args.replace, args.launch or DEFAULT_LAUNCH,
                                args.rate if args.rate > 0 else 1.0, args.tolerance, console)
         except (LogError, ReplayError) as exc:
             return report_error(err, exc)
     opts = ReplayOptions(
-        log=args.log, launch=args.launch, hub=args.hub, hub_listen=args.hub_listen,
+        log=log, launch=args.launch, hub=args.hub, hub_listen=args.hub_listen,
         rate=args.rate, loop=args.loop, strict=args.strict, quiet=args.quiet, wait_s=args.wait,
         shm=args.shm,
         selection=Selection(topics=tuple(args.topics), exclude=tuple(args.exclude),
@@ -199,8 +214,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--summary", type=Path, default=None,
                      help="with --op: write the JSON summary here")
     run.add_argument("--set", action="append", default=None, metavar="PROC.KEY=VALUE",
-                     help="override one param of one process (VALUE as JSON), e.g. "
-                     "--set sim_stand.operation='\"calibration\"'")
+                     help="override one param of one process (VALUE as JSON, else a plain "
+                     "string), e.g. --set sim_stand.operation=calibration; checked against "
+                     "the process's declared params (docs/params.md) before anything starts")
     run.add_argument("--only", nargs="+", default=None, metavar="PROC",
                      help="start only these processes of the launch file")
     run.add_argument("--no-live", action="store_true",
@@ -237,17 +253,20 @@ def build_parser() -> argparse.ArgumentParser:
     log = sub.add_parser("log", help="inspect, recover and render recorded MCAP logs")
     log_sub = log.add_subparsers(dest="log_command", required=True)
     info = log_sub.add_parser("info", help="topics, counts, rates, dropped frames, CRC check")
-    info.add_argument("log", type=Path, help="an MCAP file (a killed recorder's too)")
+    info.add_argument("log", type=Path,
+                      help="a log: its first file RUN.mcap (its segments RUN.N.mcap are read "
+                           "too) or the run's directory; a killed recorder's too")
     info.add_argument("--json", action="store_true", help="print JSON instead of tables")
     info.set_defaults(func=_cmd_log_info)
     rec = log_sub.add_parser("recover", help="rewrite a killed recorder's log as a valid MCAP")
-    rec.add_argument("log", type=Path, help="the broken MCAP file (left untouched)")
+    rec.add_argument("log", type=Path,
+                     help="the broken MCAP file (left untouched); one segment file at a time")
     rec.add_argument("-o", "--output", type=Path, default=None,
                      help="where to write (default: LOG.recovered.mcap beside it)")
     rec.add_argument("--force", action="store_true", help="overwrite an existing output")
     rec.set_defaults(func=_cmd_log_recover)
     ren = log_sub.add_parser("render", help="one frame with its annotations drawn, as a PNG")
-    ren.add_argument("log", type=Path)
+    ren.add_argument("log", type=Path, help="a log: RUN.mcap (with its segments) or its directory")
     ren.add_argument("--topic", default="ss/camera/cam0/frames", help="a swingstrike.Frame topic")
     ren.add_argument("--index", type=int, default=0,
                      help="which frame, in log-time order (negative: from the end)")
@@ -261,7 +280,9 @@ def build_parser() -> argparse.ArgumentParser:
     ren.set_defaults(func=_cmd_log_render)
 
     rep = sub.add_parser("replay", help="republish a recorded log over zenoh, paced on log time")
-    rep.add_argument("log", type=Path)
+    rep.add_argument("log", type=Path,
+                     help="a log: RUN.mcap (its segments RUN.N.mcap are replayed too, in "
+                          "log-time order) or the run's directory")
     rep.add_argument("--launch", type=Path, default=DEFAULT_LAUNCH,
                      help=f"launch file whose [bus] hub to join (default: {DEFAULT_LAUNCH.name})")
     rep.add_argument("--hub", default=None, help="hub endpoint, overriding the launch file's")
@@ -279,7 +300,10 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--tolerance", type=float, default=1e-9,
                      help="with --replace: relative tolerance for float fields")
     rep.add_argument("--topics", nargs="+", default=[], metavar="PATTERN",
-                     help="only these topics (globs; * within a level, ** across levels)")
+                     help="only these topics (globs; * within a level, ** across levels). "
+                          "The arm's and experiment's topics (ss/arm/setpoint, ss/arm/state, "
+                          "ss/planner/plan, ss/experiment/command) are held back unless named "
+                          "exactly here, and refused while an arm driver is alive")
     rep.add_argument("--exclude", nargs="+", default=[], metavar="PATTERN",
                      help="not these topics")
     rep.add_argument("--include-system", action="store_true",

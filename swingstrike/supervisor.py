@@ -2,9 +2,18 @@
 
 Each child runs ``python -m MODULE --launch FILE --name NAME --run-dir DIR --run-id ID`` in
 its own process group (Ctrl-C reaches only the supervisor, which forwards it), with its
-output prefixed by its name. The supervisor's zenoh session is the hub the children connect
-to; it reads their heartbeats for the live status table. Stopping is SIGINT, then SIGTERM,
-then SIGKILL, each after the process's ``stop_timeout_s``.
+output prefixed by its name. Before it starts any, the supervisor checks every child's
+params (launch.toml's plus the command line's overrides) against its module's declaration
+(swingstrike.runtime.params), so a bad one refuses the whole run. The supervisor's zenoh
+session is the hub the children connect to; it reads their heartbeats for the live status
+table. Stopping is SIGINT, then SIGTERM, then SIGKILL, each after the process's
+``stop_timeout_s``.
+
+Restarts are a rate, as systemd's StartLimitBurst / StartLimitIntervalSec count them: a
+process that ends and whose policy restarts it is restarted (after its backoff) if fewer
+than ``max_restarts`` restarts of it were decided within the last ``restart_window_s``;
+otherwise it has failed for good (:class:`RestartBudget`). A crash now and then over a long
+run is therefore always restarted; a process that keeps crashing is not.
 """
 
 from __future__ import annotations
@@ -17,6 +26,7 @@ import sys
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,6 +40,7 @@ from swingstrike.msgs import Heartbeat
 from swingstrike.runtime import topics
 from swingstrike.runtime.bus import MalformedMessage, decode, open_session
 from swingstrike.runtime.config import LaunchConfig, ProcessConfig
+from swingstrike.runtime.params import check_processes_apart, overrides_in
 
 _CLK_TCK = os.sysconf("SC_CLK_TCK")
 _PR_SET_PDEATHSIG = 1
@@ -53,6 +64,38 @@ def _cpu_ticks(pid: int) -> int | None:
         return None
 
 
+class RestartBudget:
+    """At most ``max_restarts`` restarts within any ``window_s`` seconds (a sliding window).
+
+    ``take(now_s)`` is the restart decision: True (and the restart counted at ``now_s``)
+    while fewer than ``max_restarts`` restarts were taken in (now_s - window_s, now_s];
+    False once that many were, until the oldest of them leaves the window. Times are the
+    caller's clock in seconds (the supervisor's: time.monotonic), so a test drives it with
+    any numbers.
+    """
+
+    def __init__(self, max_restarts: int, window_s: float) -> None:
+        if max_restarts < 0 or not window_s > 0.0:
+            raise ValueError(f"need max_restarts >= 0 and window_s > 0, got {max_restarts}, "
+                             f"{window_s}")
+        self.max_restarts = max_restarts
+        self.window_s = window_s
+        self._taken_s: deque[float] = deque()
+
+    def in_window(self, now_s: float) -> int:
+        """How many restarts were taken in the window ending at ``now_s``."""
+        while self._taken_s and self._taken_s[0] <= now_s - self.window_s:
+            self._taken_s.popleft()
+        return len(self._taken_s)
+
+    def take(self, now_s: float) -> bool:
+        """Whether to restart now; a True counts the restart."""
+        if self.in_window(now_s) >= self.max_restarts:
+            return False
+        self._taken_s.append(now_s)
+        return True
+
+
 @dataclass
 class Child:
     """One supervised process and its history."""
@@ -61,7 +104,8 @@ class Child:
     colour: str
     popen: subprocess.Popen | None = None
     state: str = "pending"        # pending running backoff exited failed stopping stopped killed
-    restarts: int = 0
+    restarts: int = 0             # restarts over the whole run (the status table's column)
+    budget: RestartBudget | None = None   # the restart rate limit; made from cfg if None
     started_at: float = 0.0
     next_start_at: float = 0.0
     backoff_s: float = 0.0
@@ -73,6 +117,10 @@ class Child:
     _cpu_prev: tuple[float, int] | None = None
     lines: deque = field(default_factory=lambda: deque(maxlen=50))
     killed: bool = False           # needed SIGKILL at the last stop
+
+    def __post_init__(self) -> None:
+        if self.budget is None:
+            self.budget = RestartBudget(self.cfg.max_restarts, self.cfg.restart_window_s)
 
     @property
     def pid(self) -> int | None:
@@ -89,8 +137,10 @@ class Supervisor:
     def __init__(self, launch: LaunchConfig, *, log_dir: Path, run_id: str,
                  duration_s: float | None = None, console: Console | None = None,
                  live: bool | None = None, extra_args: dict[str, list[str]] | None = None,
-                 enable: tuple[str, ...] = (), only: tuple[str, ...] = ()) -> None:
+                 enable: tuple[str, ...] = (), only: tuple[str, ...] = (),
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.launch = launch
+        self.clock = clock             # s; the restart decisions and backoffs run on it
         self.log_dir = log_dir
         self.run_id = run_id
         self.duration_s = duration_s
@@ -141,7 +191,7 @@ class Supervisor:
                 return
             child = self._by_name.get(hb.process)
             if child is not None and child.pid == hb.pid:
-                child.heartbeat, child.heartbeat_at = hb, time.monotonic()
+                child.heartbeat, child.heartbeat_at = hb, self.clock()
 
         def on_alive(sample: zenoh.Sample) -> None:
             name = str(sample.key_expr).rsplit("/", 1)[-1]
@@ -155,11 +205,28 @@ class Supervisor:
             topics.ALIVE.format(process="*"), on_alive, history=True))
 
     # -- process control -------------------------------------------------------------------
+    def _process_args(self, cfg: ProcessConfig) -> list[str]:
+        """The arguments after the launcher's own: launch.toml's ``args``, then ours."""
+        return [*cfg.args, *self.extra_args.get(cfg.name, [])]
+
     def _command(self, cfg: ProcessConfig) -> list[str]:
         return [sys.executable, "-m", "swingstrike.runtime.launcher", cfg.module,
                 "--launch", str(self.launch.path),
                 "--name", cfg.name, "--run-dir", str(self.log_dir), "--run-id", self.run_id,
-                *cfg.args, *self.extra_args.get(cfg.name, [])]
+                *self._process_args(cfg)]
+
+    def check_params(self) -> None:
+        """Check every process's params as it will get them (launch.toml's, then the
+        ``--param`` overrides of its command line) against its module's declaration.
+
+        Raises ParamsError (one line: process, key, what is allowed) at the first bad one.
+        The declarations are read in a short-lived Python process that imports the process
+        modules (a few seconds), so the supervisor itself stays small.
+        """
+        check_processes_apart(
+            (c.cfg.name, c.cfg.module,
+             {**c.cfg.params, **overrides_in(self._process_args(c.cfg))})
+            for c in self.children)
 
     def _start(self, child: Child) -> None:
         env = dict(os.environ, PYTHONUNBUFFERED="1")
@@ -170,7 +237,7 @@ class Supervisor:
                                        env=env, start_new_session=True,
                                        preexec_fn=_die_with_parent)
         child.state = "running"
-        child.started_at = time.monotonic()
+        child.started_at = self.clock()
         child.exit_code = None
         child._cpu_prev = None
         threading.Thread(target=self._pump, args=(child, child.popen.stdout), daemon=True,
@@ -187,15 +254,17 @@ class Supervisor:
             return
         failed = code != 0
         restart = cfg.restart == "always" or (cfg.restart == "on-failure" and failed)
-        if restart and child.restarts < cfg.max_restarts:
-            if time.monotonic() - child.started_at > self.launch.supervisor.stable_after_s:
+        now = self.clock()
+        if restart and child.budget.take(now):
+            if now - child.started_at > self.launch.supervisor.stable_after_s:
                 child.backoff_s = 0.0  # it ran stably: start the backoff afresh
             child.backoff_s = (cfg.backoff_s if child.backoff_s == 0.0
                                else min(child.backoff_s * 2, cfg.backoff_max_s))
             child.state = "backoff"
-            child.next_start_at = time.monotonic() + child.backoff_s
+            child.next_start_at = now + child.backoff_s
             self.say(f"{cfg.name} {what}; restarting in {child.backoff_s:.2f} s "
-                     f"({child.restarts + 1}/{cfg.max_restarts})", "yellow")
+                     f"(restart {child.budget.in_window(now)} of at most {cfg.max_restarts} "
+                     f"within {cfg.restart_window_s:g} s)", "yellow")
             return
         if not failed:
             child.state = "exited"
@@ -207,7 +276,9 @@ class Supervisor:
             return
         child.state = "failed"
         reason = (f"{cfg.name} {what}"
-                  + (f" after {child.restarts} restarts" if child.restarts else ""))
+                  + (f" after {child.restarts} restarts" if child.restarts else "")
+                  + (f" ({cfg.max_restarts} restarts within {cfg.restart_window_s:g} s is "
+                     "its limit)" if restart else ""))
         self.say(reason, "bold red")
         if cfg.required:
             self._failed_required = reason
@@ -274,7 +345,7 @@ class Supervisor:
         for col in ("process", "state", "pid", "restarts", "rate Hz", "proc p50/p99 us",
                     "lat p50/p99 us", "in", "out", "drop", "rej", "CPU %", "status"):
             t.add_column(col, justify="left" if col in ("process", "state", "status") else "right")
-        now = time.monotonic()
+        now = self.clock()
         for c in self.children:
             hb = c.heartbeat
             stale = (c.state == "running" and now - c.started_at > self.launch.supervisor.heartbeat_timeout_s
@@ -298,15 +369,16 @@ class Supervisor:
     # -- main loop --------------------------------------------------------------------------
     def run(self) -> int:
         """Start everything, supervise until stopped, return 0 only for a clean run."""
+        self.check_params()            # raises ParamsError before anything starts
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self._open_bus()
         # The handler only records the signal: it runs in the main thread, possibly while
         # that thread holds the print lock, so it must not print (or take any lock).
         previous = {s: signal.signal(s, lambda signum, _f: setattr(
             self, "_signal", signal.Signals(signum).name)) for s in (signal.SIGINT, signal.SIGTERM)}
-        t0 = time.monotonic()
+        t0 = self.clock()
         last_status = 0.0
-        last_print = time.monotonic()
+        last_print = self.clock()
         try:
             if self.live:
                 self._live = Live(self.table(), console=self.console, refresh_per_second=2,
@@ -325,7 +397,7 @@ class Supervisor:
                         self.say(f"{child.cfg.name} not ready after "
                                  f"{child.cfg.ready_timeout_s:.0f} s; going on", "yellow")
             while self._stop_reason is None or self._signal is not None:
-                now = time.monotonic()
+                now = self.clock()
                 if self._signal is not None:
                     self._request_stop(f"{self._signal} received")
                     break

@@ -8,7 +8,8 @@ swapped balls, outliers) are counted by reason and logged; they never change a m
 
 params: calibration (path; default the packaged one), model_kind ("auto" | "linear" |
 "nonlinear"), nonlinear_threshold_m (0.05), max_gap_s (1.5), nonlinear_min_interval_s
-(0.02: the spherical-pendulum refit at most 50 times a second), pixel_pitch_mm (0.017).
+(0.02: the spherical-pendulum refit at most 50 times a second), pixel_pitch_mm (0.017);
+declared with their ranges in ``PARAMS`` (docs/params.md).
 """
 
 from __future__ import annotations
@@ -20,10 +21,11 @@ from typing import Any
 import zenoh
 
 from swingstrike.calibration_file import camera_geometry, load_calibration
-from swingstrike.estimation.estimator import Estimator, EstimatorConfig
+from swingstrike.estimation.estimator import MODEL_KINDS, Estimator, EstimatorConfig
 from swingstrike.msgs import BallObservations, ExperimentCommand, MotionEstimate
 from swingstrike.runtime import topics
 from swingstrike.runtime.node import Node
+from swingstrike.runtime.params import Param, ParamSpec, field_default
 from swingstrike.runtime.process import process_main
 from swingstrike.wire import model_to_msg, trial_start_ns
 
@@ -31,20 +33,40 @@ from swingstrike.wire import model_to_msg, trial_start_ns
 HANDLED = {"accepted", "pending", "strike_restart", "long_gap", "nonlinear_fallback"}
 RESTARTS = {"strike_restart", "long_gap"}
 
+#: EstimatorConfig fields a param overrides (their defaults are the config's).
+CONFIG_KEYS = ("model_kind", "nonlinear_threshold_m", "max_gap_s", "nonlinear_min_interval_s")
+
+PARAMS = ParamSpec(
+    "estimator",
+    Param("calibration", str, None, "calibration TOML (unset: the packaged one)"),
+    Param("model_kind", str, field_default(EstimatorConfig, "model_kind"),
+          "\"linear\" (the paper), \"nonlinear\" (spherical pendulum) or \"auto\" "
+          "(nonlinear on large swings)", choices=MODEL_KINDS),
+    Param("nonlinear_threshold_m", float, field_default(EstimatorConfig, "nonlinear_threshold_m"),
+          "with \"auto\": the orbit size from which the nonlinear model is used, m",
+          gt=0.0, le=1.0),
+    Param("max_gap_s", float, field_default(EstimatorConfig, "max_gap_s"),
+          "a measurement this long after the fit's last one restarts the fit, s",
+          gt=0.0, le=60.0),
+    Param("nonlinear_min_interval_s", float,
+          field_default(EstimatorConfig, "nonlinear_min_interval_s"),
+          "refit the nonlinear model at most this often (0: every measurement), s",
+          ge=0.0, le=10.0),
+    Param("pixel_pitch_mm", float, 0.017, "the camera's pixel pitch, mm", gt=0.0, le=1.0),
+)
+
 
 class EstimatorProcess:
     """Wires swingstrike.estimation.Estimator to the bus."""
 
     def __init__(self, node: Node, params: dict[str, Any]) -> None:
+        params = PARAMS.check(params)   # (already checked by process_main; tests build it)
         self.node = node
-        cal_path = params.get("calibration")
+        cal_path = params["calibration"]
         cals = load_calibration(cal_path)
-        cfg = EstimatorConfig()
-        for key in ("model_kind", "nonlinear_threshold_m", "max_gap_s", "nonlinear_min_interval_s"):
-            if key in params:
-                cfg = replace(cfg, **{key: params[key]})
+        cfg = replace(EstimatorConfig(), **{key: params[key] for key in CONFIG_KEYS})
         self._cal_path = cal_path
-        self._pitch = float(params.get("pixel_pitch_mm", 0.017))
+        self._pitch = params["pixel_pitch_mm"]
         self._base_cfg = cfg
         self._cals = cals
         self.estimator: Estimator | None = None

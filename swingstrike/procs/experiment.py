@@ -18,8 +18,9 @@ gives the worst lag of the campaign.
 params: operation ("target" | "ball" | "combo"), trials (10), seed (1), trial_timeout_s
 (15), verdict_after_strike_s (4: a strike that has not succeeded by then has failed),
 settle_s (1.5), hang_delay_s (0.1: the command's start_ns, when the stand hangs the
-balls, is this long after it is sent; the timeline counts from then), summary (path of the
-JSON summary, optional).
+balls, is this long after it is sent; the timeline counts from then), start_delay_s (3),
+summary (path of the JSON summary, optional); declared with their ranges in ``PARAMS``
+(docs/params.md).
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ from swingstrike.msgs import (BallObservations, ExperimentCommand, ExperimentOut
 from swingstrike.msgs.planning_pb2 import Operation
 from swingstrike.runtime import topics
 from swingstrike.runtime.node import Node
+from swingstrike.runtime.params import Param, ParamSpec
 from swingstrike.runtime.process import process_main
 from swingstrike.sim import WORLD_LATE_S, WORLD_VOID_S
 from swingstrike.sim.config import load_stand_config
@@ -50,6 +52,23 @@ RELIABLE_SIGMA_M = 0.003   # "reliable prediction": 1-sigma at +5 s under 3 mm
 #: A trial during which the simulated world sent an output this much after its due time (s)
 #: did not run in real time: it is void (never a success) and counted in the summary.
 SIM_BEHIND_S = WORLD_LATE_S
+
+PARAMS = ParamSpec(
+    "experiment",
+    Param("operation", str, "target", "the trials' operation", choices=tuple(OPS)),
+    Param("trials", int, 10, "how many trials", ge=1, le=100_000),
+    Param("seed", int, 1, "seed of the first trial (trial k: seed + k)", ge=0, le=2**32 - 1),
+    Param("trial_timeout_s", float, 15.0, "a trial without an outcome by then has failed, s",
+          gt=0.0, le=3600.0),
+    Param("settle_s", float, 1.5, "pause between trials, s", ge=0.0, le=600.0),
+    Param("hang_delay_s", float, 0.1, "a reset's start_ns (the balls hang) is this long after "
+          "it is sent, s", ge=0.0, le=10.0),
+    Param("verdict_after_strike_s", float, 4.0, "a strike that has not succeeded by then has "
+          "failed, s", gt=0.0, le=600.0),
+    Param("start_delay_s", float, 3.0, "the first trial starts this long after the start, s",
+          ge=0.0, le=3600.0),
+    Param("summary", str, None, "write the JSON summary here (unset: none)"),
+)
 
 
 @dataclass
@@ -79,20 +98,21 @@ class Experiment:
     """Runs the trials (see module docstring)."""
 
     def __init__(self, node: Node, params: dict[str, Any]) -> None:
+        params = PARAMS.check(params)   # (already checked by process_main; tests build it)
         self.node = node
-        op = str(params.get("operation", "target"))
+        op = params["operation"]
         if op not in OPS:
             raise ValueError(f"operation must be one of {', '.join(OPS)}, got {op!r}")
         self.operation = op
-        self.n_trials = int(params.get("trials", 10))
+        self.n_trials = params["trials"]
         if self.n_trials < 1:
             raise ValueError("trials must be at least 1")
-        self.seed = int(params.get("seed", 1))
-        self.timeout_s = float(params.get("trial_timeout_s", 15.0))
-        self.settle_s = float(params.get("settle_s", 1.5))
-        self.hang_delay_s = float(params.get("hang_delay_s", 0.1))
-        self.verdict_s = float(params.get("verdict_after_strike_s", 4.0))
-        self.summary_path = Path(params["summary"]) if params.get("summary") else None
+        self.seed = params["seed"]
+        self.timeout_s = params["trial_timeout_s"]
+        self.settle_s = params["settle_s"]
+        self.hang_delay_s = params["hang_delay_s"]
+        self.verdict_s = params["verdict_after_strike_s"]
+        self.summary_path = Path(params["summary"]) if params["summary"] else None
         # evaluation may read the simulated world's description (the ball's true radius)
         self.ball_radius_m = load_stand_config(None).balls[0].radius_m
         self.cmd_pub = node.publisher(topics.COMMAND, ExperimentCommand)
@@ -115,7 +135,7 @@ class Experiment:
         self.ball_ball = False
         self.wrong = ""
         self.last_truth: SimTruth | None = None
-        self.start_after = time.monotonic() + float(params.get("start_delay_s", 3.0))
+        self.start_after = time.monotonic() + params["start_delay_s"]
         node.every(0.05, self.tick)
 
     # -- trial control -----------------------------------------------------------------------

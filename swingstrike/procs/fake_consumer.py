@@ -15,13 +15,25 @@ from typing import Any
 
 from swingstrike.msgs import Probe
 from swingstrike.runtime.node import Node
+from swingstrike.runtime.params import Param, ParamSpec
 from swingstrike.runtime.process import process_main
+
+PARAMS = ParamSpec(
+    "fake_consumer",
+    Param("key", str, "ss/fake/probe", "the key it subscribes to"),
+    Param("ignore_signals", list, [], "signals to ignore (to test the escalation to SIGKILL)",
+          items=str, choices=("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT", "SIGUSR1", "SIGUSR2")),
+    Param("crash_after_s", float, None, "exit with status 3 this long after the start, s "
+          "(unset: never)", ge=0.0, le=86400.0),
+    Param("work_us", float, 0.0, "busy time per message, us", ge=0.0, le=1e6),
+)
 
 
 def setup(node: Node, params: dict[str, Any]) -> None:
-    key = params.get("key", "ss/fake/probe")
-    work_ns = int(float(params.get("work_us", 0)) * 1000)
-    crash_after = params.get("crash_after_s")
+    params = PARAMS.check(params)
+    key = params["key"]
+    work_ns = int(params["work_us"] * 1000)
+    crash_after = params["crash_after_s"]
     t0 = time.monotonic()
     last_seq = [-1]
 
@@ -35,7 +47,7 @@ def setup(node: Node, params: dict[str, Any]) -> None:
         last_seq[0] = msg.seq
 
     node.subscribe(key, Probe, on_probe, time_of=lambda m: m.t_ns)
-    for name in params.get("ignore_signals", []):
+    for name in params["ignore_signals"]:
         signal.signal(getattr(signal, name), signal.SIG_IGN)
     if crash_after is not None:
         def maybe_crash() -> None:

@@ -13,15 +13,27 @@ from typing import Any
 
 from swingstrike.msgs import Probe
 from swingstrike.runtime.node import Node
+from swingstrike.runtime.params import Param, ParamSpec
 from swingstrike.runtime.process import process_main
+
+PARAMS = ParamSpec(
+    "fake_publisher",
+    Param("key", str, "ss/fake/probe", "the key it publishes on"),
+    Param("rate_hz", float, 100.0, "messages per second, Hz", gt=0.0, le=10000.0),
+    Param("payload_bytes", int, 8, "payload size, bytes", ge=0, le=16 << 20),
+    Param("shm", bool, False, "publish through shared memory"),
+    Param("crash_after_s", float, None, "exit with status 3 this long after the start, s "
+          "(unset: never)", ge=0.0, le=86400.0),
+)
 
 
 def setup(node: Node, params: dict[str, Any]) -> None:
-    key = params.get("key", "ss/fake/probe")
-    rate = float(params.get("rate_hz", 100.0))
-    payload = bytes(int(params.get("payload_bytes", 8)))
-    pub = node.publisher(key, Probe, shm=bool(params.get("shm", False)))
-    crash_after = params.get("crash_after_s")
+    params = PARAMS.check(params)
+    key = params["key"]
+    rate = params["rate_hz"]
+    payload = bytes(params["payload_bytes"])
+    pub = node.publisher(key, Probe, shm=params["shm"])
+    crash_after = params["crash_after_s"]
     t0 = time.monotonic()
     seq = [0]
 

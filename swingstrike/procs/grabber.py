@@ -14,7 +14,8 @@ a new Frame and its serialisation in turn.
 
 params: camera ("cam0"), source ("sim" | "opencv"), width, height (0 = take the first
 field's size), background_frames (8), background_image (path), and for opencv: device,
-rate_hz, exposure_s, loop, retry_s, max_retries.
+rate_hz, exposure_s, loop, retry_s, max_retries; declared with their ranges in ``PARAMS``
+(docs/params.md).
 """
 
 from __future__ import annotations
@@ -34,10 +35,41 @@ from swingstrike.msgs import Frame, FrameHeader
 from swingstrike.runtime import topics
 from swingstrike.runtime.bus import encoding_of
 from swingstrike.runtime.node import Node
+from swingstrike.runtime.params import Param, ParamSpec, field_default
 from swingstrike.runtime.process import process_main
 from swingstrike.wire import varint
 
 SOURCES = ("sim", "opencv")
+
+
+def _opencv_default(name: str) -> object:
+    return field_default(OpenCVSourceConfig, name)
+
+
+PARAMS = ParamSpec(
+    "grabber",
+    Param("camera", str, "cam0", "camera name (topics ss/camera/NAME/...)"),
+    Param("source", str, "sim", "the simulated stand's camera cable, or an OpenCV device, "
+          "video file or image folder", choices=SOURCES),
+    Param("width", int, 0, "expected field width (0: the first field's), px", ge=0, le=16384),
+    Param("height", int, 0, "expected field height (0: the first field's), px", ge=0, le=16384),
+    Param("background_frames", int, 8, "fields whose median is the background (0 counts "
+          "as 1)", ge=0, le=1000),
+    Param("background_image", str, None, "a stored background PNG instead (unset: capture it)"),
+    # source = "opencv" (swingstrike.grabber.sources.OpenCVSourceConfig)
+    Param("device", (str, int), _opencv_default("device"), "opencv: a device index or path, a "
+          "video file or an image folder"),
+    Param("rate_hz", float, _opencv_default("rate_hz"), "opencv: pace frames at this rate (0: "
+          "the device's timing or the file's fps), Hz", ge=0.0, le=10000.0),
+    Param("exposure_s", float, _opencv_default("exposure_s"), "opencv: exposure time, "
+          "subtracted to stamp its middle, s", ge=0.0, le=1.0),
+    Param("loop", bool, _opencv_default("loop"), "opencv: replay a file or folder from its "
+          "start when it ends"),
+    Param("retry_s", float, _opencv_default("retry_s"), "opencv: reopen a lost device after "
+          "this long, s", gt=0.0, le=3600.0),
+    Param("max_retries", int, _opencv_default("max_retries"), "opencv: reopen attempts (-1: "
+          "forever)", ge=-1, le=1_000_000),
+)
 
 _FRAME_DATA_TAG = b"\x1a"   # Frame.data: field 3, wire type 2 (length-delimited)
 
@@ -56,22 +88,20 @@ class Grabber:
     """Validates, stamps and publishes fields; builds and serves the background."""
 
     def __init__(self, node: Node, params: dict[str, Any]) -> None:
+        params = PARAMS.check(params)   # (already checked by process_main; tests build it)
         self.node = node
-        self.camera = str(params.get("camera", "cam0"))
-        self.source_name = str(params.get("source", "sim"))
-        if self.source_name not in SOURCES:
-            raise ValueError(f"source must be one of {', '.join(SOURCES)}, got "
-                             f"{self.source_name!r}")
-        self.width = int(params.get("width", 0))
-        self.height = int(params.get("height", 0))
-        self.background_frames = int(params.get("background_frames", 8))
+        self.camera = params["camera"]
+        self.source_name = params["source"]
+        self.width = params["width"]
+        self.height = params["height"]
+        self.background_frames = params["background_frames"]
         self.seq = 0
         self.rejected_frames = 0
         self._lock = threading.Lock()
         self._bg_stack: list[np.ndarray] = []
         self.background: np.ndarray | None = None
         self._bg_path = Path(node.run_dir) / f"{node.run_id}-background-{self.camera}.png"
-        stored = params.get("background_image")
+        stored = params["background_image"]
         for candidate in ([Path(stored)] if stored else []) + [self._bg_path]:
             if candidate.is_file():
                 img = cv2.imread(str(candidate), cv2.IMREAD_GRAYSCALE)

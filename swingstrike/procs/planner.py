@@ -22,7 +22,8 @@ be decoded on its own, which cost most of the planner's CPU while it only observ
 params: operation ("" = wait for an experiment command; or "target" | "ball" | "combo"),
 stand (stand TOML, default the packaged one), margin_s, horizon_s, target_arrival_speed_m_s
 (the speed the struck ball should still have at the target, m/s), clock ("live" | "data"),
-arm_state_poll_s (0.1: how often buffered arm states are read when no estimate comes).
+arm_state_poll_s (0.1: how often buffered arm states are read when no estimate comes);
+declared with their ranges in ``PARAMS`` (docs/params.md).
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ from swingstrike.planning.planner import Plan, PlannerConfig, Refusal, RefusalRe
 from swingstrike.runtime import topics
 from swingstrike.runtime.bus import decode
 from swingstrike.runtime.node import Node
+from swingstrike.runtime.params import Param, ParamSpec, field_default
 from swingstrike.runtime.process import process_main
 from swingstrike.sim.config import load_stand_config
 from swingstrike.wire import model_from_msg, trial_start_ns
@@ -56,6 +58,27 @@ OP_CODES = {v: k for k, v in OP_NAMES.items()}
 ARM_STATE_BUFFER = 64      # arm states kept between reads: 0.64 s at the arm's 100 Hz
 ARM_STATE_POLL_S = 0.1     # read them at least this often (s), planning or not
 AT_REST_RAD_S = 1e-3       # |dq| below this counts as at rest (rad/s)
+
+#: PlannerConfig fields a param overrides (their defaults are the config's).
+CONFIG_KEYS = ("margin_s", "horizon_s", "target_arrival_speed_m_s")
+
+PARAMS = ParamSpec(
+    "planner",
+    Param("operation", str, "", "\"\": wait for an experiment command; or the operation to "
+          "plan from the start", choices=("", *OP_CODES)),
+    Param("stand", str, None, "stand TOML (unset: the packaged one)"),
+    Param("margin_s", float, field_default(PlannerConfig, "margin_s"),
+          "time margin in the strike's budget, s", ge=0.0, le=5.0),
+    Param("horizon_s", float, field_default(PlannerConfig, "horizon_s"),
+          "strike times are looked for this far ahead, s", gt=0.0, le=60.0),
+    Param("target_arrival_speed_m_s", float,
+          field_default(PlannerConfig, "target_arrival_speed_m_s"),
+          "the speed the struck ball should still have at the target, m/s", ge=0.0, le=10.0),
+    Param("clock", str, "live", "\"live\": plan from max(estimate time, now); \"data\": from "
+          "the estimate's time only (replay --replace)", choices=("live", "data")),
+    Param("arm_state_poll_s", float, ARM_STATE_POLL_S, "read the buffered arm states at least "
+          "this often, s", gt=0.0, le=10.0),
+)
 
 
 def _vec(out: Any, v: Any) -> None:
@@ -87,23 +110,17 @@ class PlannerProcess:
     """Wires swingstrike.planning.StrikePlanner to the bus."""
 
     def __init__(self, node: Node, params: dict[str, Any]) -> None:
+        params = PARAMS.check(params)   # (already checked by process_main; tests build it)
         self.node = node
-        stand = load_stand_config(params.get("stand"))
-        cfg = PlannerConfig(impact=ImpactConfig.from_stand_config(stand))
-        for key in ("margin_s", "horizon_s", "target_arrival_speed_m_s"):
-            if key in params:
-                cfg = replace(cfg, **{key: float(params[key])})
-        self.arm = load_arm(params.get("stand"))
+        stand = load_stand_config(params["stand"])
+        cfg = replace(PlannerConfig(impact=ImpactConfig.from_stand_config(stand)),
+                      **{key: params[key] for key in CONFIG_KEYS})
+        self.arm = load_arm(params["stand"])
         self.planner = StrikePlanner(cfg, self.arm, StandGeometry.from_stand_config(stand))
-        op = str(params.get("operation", ""))
-        if op and op not in OP_CODES:
-            raise ValueError(f"operation must be target, ball or combo, got {op!r}")
+        op = params["operation"]
         self.operation = op or None
         self.trial = 0
-        clock = str(params.get("clock", "live"))
-        if clock not in ("live", "data"):
-            raise ValueError(f"clock must be 'live' or 'data', got {clock!r}")
-        self.live_clock = clock == "live"
+        self.live_clock = params["clock"] == "live"
         self.q_current: np.ndarray | None = None
         self.committed: Plan | None = None
         self.done = False
@@ -113,7 +130,7 @@ class PlannerProcess:
         node.subscribe(topics.COMMAND, ExperimentCommand, self.on_command)
         self._arm_states: zenoh.Subscriber | None = node.session.declare_subscriber(
             topics.ARM_STATE, zenoh.handlers.RingChannel(ARM_STATE_BUFFER))
-        node.every(float(params.get("arm_state_poll_s", ARM_STATE_POLL_S)), self.read_arm_states)
+        node.every(params["arm_state_poll_s"], self.read_arm_states)
         node.subscribe(topics.MOTION, MotionEstimate, self.on_motion, keep="latest",
                        time_of=lambda m: m.t_ns)
         node.status = "waiting for an operation" if self.operation is None else "ok"

@@ -1,12 +1,20 @@
-"""Recorder: subscribes to every topic and writes one MCAP per run.
+"""Recorder: subscribes to every topic and writes the run's log, one MCAP segment per start.
 
 MCAP topics are the zenoh keys; each channel's schema is the protobuf FileDescriptorSet of
 the message type the sample's encoding names, so the file decodes on its own. log_time is
 the receive time, publish_time the data's own time (from the sample's attachment), both on
 the stand's monotonic clock in ns. Chunked, zstd-compressed (level ``zstd_level``, 1 by
-default), CRCs on, flushed every ``flush_period_s`` (so a crash loses at most that much),
-finalised with its summary on stop. Every payload is parsed once with the type its
+default), CRCs on, finalised with its summary on stop. Every ``flush_period_s`` (0.5 s) the
+chunk in progress is written and the file fsynced, so a SIGKILL (or a power cut) loses at
+most the samples of the last flush period. Every payload is parsed once with the type its
 encoding names, so a log holds only valid messages; a sample that is not is rejected.
+
+Segments. The supervisor restarts a crashed recorder with the same run id. A recorder never
+truncates or overwrites a file: it creates its file exclusively, ``<run-id>.mcap`` when that
+does not exist yet, else the first free ``<run-id>.N.mcap`` (N = 1, 2, ...), so what the
+killed recorder wrote stays. The segment index is in the file's ``swingstrike`` metadata
+(``segment``). The log tools read all segments of a run as one log, in log-time order
+(``swingstrike.tools.logs.find_segments`` / ``scan_log``).
 
 Each camera field's pixels are written once. With ``images = "raw"`` (the default) a
 field on ss/camera/NAME/frames (swingstrike.Frame, mono8) is written as two messages with
@@ -35,15 +43,15 @@ record).
 
 from __future__ import annotations
 
+import itertools
+import os
 import struct
 import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import cv2
 import mcap.writer
-import numpy as np
 import zenoh
 import zstandard
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
@@ -54,9 +62,11 @@ from mcap.writer import CompressionType, Writer
 
 from swingstrike import __version__
 from swingstrike.msgs import Frame, UnknownSchema, file_descriptor_set, message_class
+from swingstrike.runtime.params import Param, ParamSpec
 from swingstrike.runtime import topics
 from swingstrike.runtime.node import Node
 from swingstrike.runtime.process import process_main
+from swingstrike.tools.logs import segment_path
 
 COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                "none": CompressionType.NONE}
@@ -92,7 +102,12 @@ def set_zstd_level(level: int) -> None:
 
 
 class Recorder:
-    """Writes samples to an MCAP file; one channel per (topic, schema)."""
+    """Writes samples to a new MCAP file; one channel per (topic, schema).
+
+    The file is created exclusively: a path that exists raises FileExistsError and is left
+    as it was (a recorder never truncates a log). :meth:`for_run` picks the run's next
+    segment file. The header and metadata are on disk (fsynced) when the constructor returns.
+    """
 
     def __init__(self, path: Path, *, chunk_bytes: int = 4 << 20,
                  compression: str = "zstd", zstd_level: int = DEFAULT_ZSTD_LEVEL,
@@ -100,16 +115,20 @@ class Recorder:
         if compression not in COMPRESSION:
             raise ValueError(f"compression must be one of {', '.join(COMPRESSION)}, "
                              f"got {compression!r}")
+        if chunk_bytes <= 0:
+            raise ValueError(f"chunk_bytes must be positive, got {chunk_bytes}")
         if compression == "zstd":
             set_zstd_level(zstd_level)
+        path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         self.path = path
-        self._file = path.open("wb")
+        self._file = path.open("xb")     # FileExistsError: never truncate what is there
         self._writer = Writer(self._file, chunk_size=chunk_bytes,
                               compression=COMPRESSION[compression], enable_crcs=True)
         self._writer.start(profile="", library=f"swingstrike {__version__}")
         if metadata:
             self._writer.add_metadata("swingstrike", metadata)
+        self.flush()                     # a file killed from here on still opens as MCAP
         self._schemas: dict[str, int] = {}
         self._channels: dict[tuple[str, str], int] = {}
         self._seq: dict[int, int] = {}
@@ -148,11 +167,40 @@ class Recorder:
         self.messages += 1
         self.bytes += len(payload)
 
+    @classmethod
+    def for_run(cls, run_dir: str | Path, run_id: str, *, metadata: dict[str, str] | None = None,
+                **options: Any) -> Recorder:
+        """A recorder on the run's first free segment file: ``<run-id>.mcap``, else
+        ``<run-id>.1.mcap``, ``<run-id>.2.mcap``, ... (swingstrike.tools.logs.segment_path).
+
+        Each candidate is created exclusively, so two recorders never share a file and an
+        existing one is never opened for writing. ``metadata`` gets ``run_id`` and
+        ``segment`` (the index); ``options`` are the constructor's.
+        """
+        for index in itertools.count():
+            path = segment_path(run_dir, run_id, index)
+            try:
+                meta = {"run_id": run_id, "segment": str(index),
+                        **{k: v for k, v in (metadata or {}).items()
+                           if k not in ("run_id", "segment")}}
+                rec = cls(path, metadata=meta, **options)
+            except FileExistsError:
+                continue
+            rec.segment = index
+            return rec
+        raise AssertionError("unreachable")
+
     def flush(self) -> None:
-        self._writer.flush()
+        """Write the chunk in progress and everything buffered, then fsync the file: what was
+        written before this call survives a SIGKILL of the process and a crash of the machine."""
+        self._writer.flush()             # finishes the chunk, writes it and flushes the stream
+        os.fsync(self._file.fileno())
 
     def close(self) -> None:
+        """Finalise the file (summary, footer), fsync and close it."""
         self._writer.finish()
+        self._file.flush()
+        os.fsync(self._file.fileno())
         self._file.close()
 
 
@@ -163,6 +211,10 @@ def frame_image(frame: Frame, mode: str, jpeg_quality: int = 90) -> Message:
     if mode == "raw":
         return RawImage(timestamp=stamp, frame_id=h.camera, width=h.width, height=h.height,
                         encoding="mono8", step=h.width, data=frame.data)
+    # imported here: only JPEG images need OpenCV, and a restarted recorder should be up fast
+    import cv2  # noqa: PLC0415
+    import numpy as np  # noqa: PLC0415
+
     pixels = np.frombuffer(frame.data, dtype=np.uint8).reshape(h.height, h.width)
     ok, jpeg = cv2.imencode(".jpg", pixels, [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality])
     if not ok:
@@ -274,13 +326,33 @@ def sample_handler(samples: SampleRecorder) -> Callable[[zenoh.Sample, int], Non
     return on_sample
 
 
+# The recorder's params, checked before setup (swingstrike.runtime.params; docs/params.md).
+PARAMS = ParamSpec(
+    "recorder",
+    Param("flush_period_s", float, 0.5, "flush the MCAP this often (a crash loses at most "
+          "this much), s", gt=0.0, le=60.0),
+    Param("chunk_bytes", int, 4 << 20, "MCAP chunk size, bytes", ge=1024, le=1 << 30),
+    Param("compression", str, "zstd", "chunk compression", choices=tuple(COMPRESSION)),
+    Param("zstd_level", int, DEFAULT_ZSTD_LEVEL, "zstd level (1: as small as 3 on camera "
+          "fields at a seventh of its CPU)", ge=1, le=22),
+    Param("images", str, "raw", "camera fields as foxglove.RawImage (pixels once), JPEG "
+          "CompressedImage, or no image topic", choices=IMAGE_MODES),
+    Param("jpeg_quality", int, 90, "JPEG quality with images = \"compressed\"", ge=1, le=100),
+    Param("exclude", list, [], "key prefixes not to record", items=str),
+)
+
+
 def setup(node: Node, params: dict[str, Any]) -> Recorder:
-    path = Path(node.run_dir) / f"{node.run_id}.mcap"
-    rec = Recorder(path, chunk_bytes=int(params.get("chunk_bytes", 4 << 20)),
-                   compression=str(params.get("compression", "zstd")),
-                   zstd_level=int(params.get("zstd_level", DEFAULT_ZSTD_LEVEL)),
-                   metadata={"run_id": node.run_id, "clock": "monotonic_ns",
-                             "launch": str(getattr(node, "launch").path)})
+    flush_period_s = float(params.get("flush_period_s", 0.5))
+    if not flush_period_s > 0:
+        raise ValueError(f"flush_period_s must be positive, got {flush_period_s}")
+    rec = Recorder.for_run(node.run_dir, node.run_id,
+                           chunk_bytes=int(params.get("chunk_bytes", 4 << 20)),
+                           compression=str(params.get("compression", "zstd")),
+                           zstd_level=int(params.get("zstd_level", DEFAULT_ZSTD_LEVEL)),
+                           metadata={"clock": "monotonic_ns",
+                                     "launch": str(getattr(node, "launch").path)})
+    path = rec.path
     samples = SampleRecorder(rec, images=str(params.get("images", "raw")),
                              jpeg_quality=int(params.get("jpeg_quality", 90)),
                              exclude=tuple(params.get("exclude", [])))
@@ -288,8 +360,10 @@ def setup(node: Node, params: dict[str, Any]) -> Recorder:
     # wakes (at most IDLE_WAKE_S later), not one main-loop wake per sample
     node.subscribe(topics.ALL, object, sample_handler(samples), raw=True,  # type: ignore[arg-type]
                    maxlen=100_000, wake=False)
-    node.every(float(params.get("flush_period_s", 0.5)), rec.flush)
-    node.log("info", f"recording to {path}")
+    node.every(flush_period_s, rec.flush)     # and fsync: a SIGKILL loses at most this much
+    node.log("info", f"recording to {path}"
+             + (f" (segment {rec.segment}: the run's earlier segments are kept)"
+                if rec.segment else ""))
     return rec
 
 

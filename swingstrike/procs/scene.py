@@ -20,7 +20,8 @@ panel, a 10 Hz scene makes a 1.5 m/s ball jump 15 cm per update):
   the drawn one does now (a strike, a re-hang). Each update draws the cached curve from
   the present on, so it starts at the ball whichever model it came from.
 
-params: rate_hz (25), horizon_s (3.0), trajectory_rate_hz (5), redraw_m (0.01).
+params: rate_hz (25), horizon_s (3.0), trajectory_rate_hz (5), redraw_m (0.01), stand;
+declared with their ranges in ``PARAMS`` (docs/params.md).
 """
 
 from __future__ import annotations
@@ -51,6 +52,7 @@ from swingstrike.estimation.model import MotionModel, position_at, positions
 from swingstrike.msgs import LogLine, MotionEstimate, SimTruth
 from swingstrike.runtime import topics
 from swingstrike.runtime.node import Node
+from swingstrike.runtime.params import Param, ParamSpec
 from swingstrike.runtime.process import process_main
 from swingstrike.sim.config import load_stand_config
 from swingstrike.wire import model_from_msg
@@ -58,6 +60,17 @@ from swingstrike.wire import model_from_msg
 BALL_COLOURS = (Color(r=0.1, g=0.4, b=0.9, a=1.0), Color(r=0.1, g=0.7, b=0.3, a=1.0))
 LOG_LEVELS = {1: Log.DEBUG, 2: Log.INFO, 3: Log.WARNING, 4: Log.ERROR}
 TRAJECTORY_POINTS = 60          # over horizon_s
+
+PARAMS = ParamSpec(
+    "scene",
+    Param("rate_hz", float, 25.0, "scene updates per second, Hz", gt=0.0, le=100.0),
+    Param("horizon_s", float, 3.0, "predicted trajectories this far ahead, s", gt=0.0, le=30.0),
+    Param("trajectory_rate_hz", float, 5.0, "a trajectory is recomputed at most this often "
+          "unless the ball moved away from it, Hz", gt=0.0, le=100.0),
+    Param("redraw_m", float, 0.01, "recompute a trajectory at once when the newest model puts "
+          "the ball this far from it, m", ge=0.0, le=1.0),
+    Param("stand", str, None, "stand TOML (unset: the packaged one)"),
+)
 
 
 def _stamp(t_ns: int) -> Timestamp:
@@ -88,12 +101,13 @@ class Scene:
     """Builds and publishes the 3D scene (see module docstring)."""
 
     def __init__(self, node: Node, params: dict[str, Any]) -> None:
+        params = PARAMS.check(params)   # (already checked by process_main; tests build it)
         self.node = node
-        self.stand = load_stand_config(params.get("stand"))
-        self.arm = load_arm(params.get("stand"))
-        self.horizon_s = float(params.get("horizon_s", 3.0))
-        self.trajectory_period_s = 1.0 / float(params.get("trajectory_rate_hz", 5.0))
-        self.redraw_m = float(params.get("redraw_m", 0.01))
+        self.stand = load_stand_config(params["stand"])
+        self.arm = load_arm(params["stand"])
+        self.horizon_s = params["horizon_s"]
+        self.trajectory_period_s = 1.0 / params["trajectory_rate_hz"]
+        self.redraw_m = params["redraw_m"]
         self.truth: SimTruth | None = None
         self.models: dict[int, MotionModel] = {}
         self._drawn: dict[int, _Trajectory] = {}
@@ -108,7 +122,7 @@ class Scene:
         node.subscribe(topics.TRUTH, SimTruth, self.on_truth, keep="latest")
         node.subscribe(topics.MOTION, MotionEstimate, self.on_motion, keep="latest")
         node.subscribe(topics.LOG.format(process="*"), LogLine, self.on_log)
-        node.every(1.0 / float(params.get("rate_hz", 25.0)), self.publish)
+        node.every(1.0 / params["rate_hz"], self.publish)
 
     def _build_templates(self) -> None:
         """The parts of the scene that never move, built once."""

@@ -20,7 +20,8 @@ check, the message) rather than 6-element numpy arrays, refills one reused messa
 does not listen to the 100 Hz arm state it no longer needs; motion estimates are noted on
 arrival and checked by the next tick instead of waking the main loop for each.
 
-params: rate_hz (100), stale_estimate_s (0.5), limit_margin (1e-6 relative).
+params: rate_hz (100), stale_estimate_s (0.5), limit_margin (1e-6 relative), stand; declared
+with their ranges in ``PARAMS`` (docs/params.md).
 """
 
 from __future__ import annotations
@@ -47,7 +48,19 @@ from swingstrike.msgs import arm_pb2
 from swingstrike.runtime import topics
 from swingstrike.runtime.bus import decode
 from swingstrike.runtime.node import Node
+from swingstrike.runtime.params import Param, ParamSpec
 from swingstrike.runtime.process import process_main
+
+PARAMS = ParamSpec(
+    "sequencer",
+    Param("rate_hz", float, 100.0, "setpoints per second (the controller's rate), Hz",
+          gt=0.0, le=1000.0),
+    Param("stale_estimate_s", float, 0.5, "a motion estimate older than this before the "
+          "strike has begun stops the motion, s", gt=0.0, le=60.0),
+    Param("limit_margin", float, 1e-6, "relative tolerance on the velocity, acceleration "
+          "and jerk limits of a setpoint", ge=0.0, le=0.01),
+    Param("stand", str, None, "stand TOML (unset: the packaged one)"),
+)
 
 PHASES = {"idle": arm_pb2.SEQUENCER_PHASE_IDLE, "wait": arm_pb2.SEQUENCER_PHASE_WAIT,
           "to_p0": arm_pb2.SEQUENCER_PHASE_TO_P0, "hold": arm_pb2.SEQUENCER_PHASE_HOLD,
@@ -145,13 +158,14 @@ class Sequencer:
     """The sequencer's state machine (see module docstring)."""
 
     def __init__(self, node: Node, params: dict[str, Any]) -> None:
+        params = PARAMS.check(params)   # (already checked by process_main; tests build it)
         self.node = node
-        self.arm = load_arm(params.get("stand"))
+        self.arm = load_arm(params["stand"])
         self.cfg = StrikeTrajectoryConfig()
         self.lead_s = self.cfg.command_lead_s
-        self.period_s = 1.0 / float(params.get("rate_hz", 100.0))
-        self.stale_s = float(params.get("stale_estimate_s", 0.5))
-        self.guard = LimitGuard(self.arm, float(params.get("limit_margin", 1e-6)))
+        self.period_s = 1.0 / params["rate_hz"]
+        self.stale_s = params["stale_estimate_s"]
+        self.guard = LimitGuard(self.arm, params["limit_margin"])
         self.home = ready_configuration(self.arm)
         self.phase = "idle"
         self.motion: StrikeMotion | None = None
@@ -166,8 +180,12 @@ class Sequencer:
         self.plans_rejected = 0
         self.event = "started"
         self.seq = 0
+        # A stream: a setpoint a congested reader (the recorder, say, on a busy core) cannot
+        # take is dropped for that reader, 4 ms before the next one; with blocking puts that
+        # reader would hold up every setpoint to the arm (measured: 10-40 ms stalls).
         self.sp_pub = node.publisher(topics.SETPOINT, ArmSetpoint,
-                                     priority=zenoh.Priority.REAL_TIME, express=True)
+                                     priority=zenoh.Priority.REAL_TIME, express=True,
+                                     drop_when_congested=True)
         self._sp_msg = ArmSetpoint()    # refilled for every setpoint (cheaper than a new one)
         self.state_pub = node.publisher(topics.SEQUENCER, SequencerState)
         # The arm state (100 Hz) is needed once, for where the arm starts: a subscription

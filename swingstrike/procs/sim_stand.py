@@ -16,7 +16,7 @@ params: stand (path to a stand TOML, default the packaged one), camera ("cam0"),
 operation ("free"), balls_hung_after_s (1.0), truth_rate_hz (25), field_rate_hz (override
 the camera's), strings (true: draw the strings), lookahead_s (0.015: how far ahead of the
 clock the world is computed, so that rendering a field never makes it late; capped at the
-arm's command latency).
+arm's command latency); declared with their ranges in ``PARAMS`` (docs/params.md).
 """
 
 from __future__ import annotations
@@ -47,6 +47,7 @@ from swingstrike.wire import trial_start_ns
 from swingstrike.msgs.planning_pb2 import Operation
 from swingstrike.runtime import topics
 from swingstrike.runtime.node import Node
+from swingstrike.runtime.params import Param, ParamSpec
 from swingstrike.runtime.process import process_main
 from swingstrike.sim import WORLD_LATE_S, WORLD_VOID_S
 from swingstrike.sim.camera import Camera, CameraConfig
@@ -63,6 +64,30 @@ RENDER_GUARD_MIN_S = 0.0005  # a render is put off when an output is due sooner 
 RENDER_MARGIN = 1.5          # 80th pct of recent renders x RENDER_MARGIN + RENDER_GUARD_MIN_S (s)
 RENDER_HISTORY = 25          # renders that estimate how long the next one takes
 HISTORY_STEPS = 128         # recent physics steps kept for the camera's exposure samples
+
+PARAMS = ParamSpec(
+    "sim_stand",
+    Param("stand", str, None, "stand TOML (unset: the packaged one)"),
+    Param("camera", str, "cam0", "camera name (topic ss/sim/camera/NAME)"),
+    Param("seed", int, 1, "seed of the first trial and of the camera noise", ge=0, le=2**32 - 1),
+    Param("operation", str, "free", "the first trial's operation (an [operations.*] of the "
+          "stand file)"),
+    Param("balls_hung_after_s", float, 1.0, "the balls are hung this long after the start "
+          "(the background is captured before), s", ge=0.0, le=3600.0),
+    Param("truth_rate_hz", float, 25.0, "ss/sim/truth messages per second, Hz", gt=0.0, le=1000.0),
+    Param("arm_state_rate_hz", float, 100.0, "ss/arm/state messages per second, Hz",
+          gt=0.0, le=1000.0),
+    Param("field_rate_hz", float, None, "camera fields per second (unset: the stand file's), Hz",
+          gt=0.0, le=2000.0),
+    Param("width_px", int, None, "field width (unset: the stand file's), px", ge=8, le=4096),
+    Param("height_px", int, None, "field height (unset: the stand file's), px", ge=8, le=4096),
+    Param("noise_sigma_grey", float, None, "sensor noise (unset: the stand file's), grey levels",
+          ge=0.0, le=255.0),
+    Param("exposure_s", float, None, "exposure time (unset: the stand file's), s", ge=0.0, le=1.0),
+    Param("strings", bool, True, "draw the strings"),
+    Param("lookahead_s", float, LOOKAHEAD_S, "the world is computed this far ahead of the "
+          "clock (capped at the arm's command latency), s", ge=0.0, le=1.0),
+)
 
 OPERATIONS = {Operation.OPERATION_TARGET: "target", Operation.OPERATION_BALL: "ball",
               Operation.OPERATION_COMBO: "combo", Operation.OPERATION_UNKNOWN: "free"}
@@ -93,26 +118,27 @@ class SimStand:
     """Advances the world to 'now' in fixed physics steps and renders fields on time."""
 
     def __init__(self, node: Node, params: dict[str, Any]) -> None:
+        params = PARAMS.check(params)   # (already checked by process_main; tests build it)
         self.node = node
-        stand_path = Path(params["stand"]) if params.get("stand") else None
+        stand_path = Path(params["stand"]) if params["stand"] else None
         self.config: StandConfig = load_stand_config(stand_path)
         overrides = {}
-        if params.get("field_rate_hz"):
-            overrides["field_rate_hz"] = float(params["field_rate_hz"])
+        if params["field_rate_hz"] is not None:
+            overrides["field_rate_hz"] = params["field_rate_hz"]
         for key in ("width_px", "height_px", "noise_sigma_grey", "exposure_s"):
-            if key in params:
+            if params[key] is not None:
                 overrides[key] = params[key]
-        self.camera_name = str(params.get("camera", "cam0"))
-        self.camera = Camera(camera_config(stand_path, overrides), seed=int(params.get("seed", 1)))
-        self.seed = int(params.get("seed", 1))
+        self.camera_name = params["camera"]
+        self.camera = Camera(camera_config(stand_path, overrides), seed=params["seed"])
+        self.seed = params["seed"]
         self.dt = self.config.world.dt_max_s
         self.world = World(self.config, self.seed)
         self.rng = np.random.default_rng(self.seed + 1000)
-        self.draw_strings = bool(params.get("strings", True))
+        self.draw_strings = params["strings"]
         self.pivots = np.array([self.config.pivot_m(i) for i in range(2)])
         now = time.monotonic()
-        self.balls_hung_after_s = float(params.get("balls_hung_after_s", 1.0))
-        self.operation = str(params.get("operation", "free"))
+        self.balls_hung_after_s = params["balls_hung_after_s"]
+        self.operation = params["operation"]
         self.trial_no = 0
         self.first_trial = draw_trial(self.config, self.operation,
                                       np.random.default_rng(self.seed))
@@ -121,8 +147,8 @@ class SimStand:
         self.history_p: deque[tuple[float, ...]] = deque(maxlen=HISTORY_STEPS)
         self.field_period_s = self.camera.field_period_s
         self.field_seq = 0
-        self.truth_period_s = 1.0 / float(params.get("truth_rate_hz", 25.0))
-        self.arm_period_s = 1.0 / float(params.get("arm_state_rate_hz", 100.0))
+        self.truth_period_s = 1.0 / params["truth_rate_hz"]
+        self.arm_period_s = 1.0 / params["arm_state_rate_hz"]
         self.clock_started = False
         self._start_clock(now)
         self.pending_events: list = []
@@ -150,7 +176,7 @@ class SimStand:
         # data time ns). The world runs lookahead_s ahead of the clock, less than the arm's
         # command latency, so no setpoint that could change what it computed is yet to come.
         self.outbox: deque[tuple[float, Any, Any, int]] = deque()
-        self.lookahead_s = min(float(params.get("lookahead_s", LOOKAHEAD_S)),
+        self.lookahead_s = min(params["lookahead_s"],
                                self.controller.config.command_latency_s)
         self.late_outputs = 0
         self.setpoints_late = 0          # setpoints that came after their moment (truth)

@@ -9,7 +9,8 @@ timestamp. Until models arrive it predicts from its own last fields.
 params: camera ("cam0"), calibration (path; default the packaged calibration),
 use_estimator (true), annotations (true), tracker (table of TrackerConfig overrides),
 frames ("latest": a late tracker skips to the newest field and counts the drops, as the live
-loop must; "all": every field in order, for deterministic reprocessing of a log).
+loop must; "all": every field in order, for deterministic reprocessing of a log),
+pixel_pitch_mm (0.017); declared with their ranges in ``PARAMS`` (docs/params.md).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from swingstrike.msgs import BallObservations, ExperimentCommand, Frame, MotionE
 from swingstrike.runtime import topics
 from swingstrike.runtime.bus import MalformedMessage, decode
 from swingstrike.runtime.node import Node
+from swingstrike.runtime.params import Param, ParamSpec, dataclass_table
 from swingstrike.runtime.process import process_main
 from swingstrike.vision.kernels import warm_up as warm_up_kernels
 from swingstrike.vision.config import TrackerConfig
@@ -45,19 +47,34 @@ from swingstrike.wire import (
 
 PIXEL_PITCH_MM = 0.017
 
+PARAMS = ParamSpec(
+    "tracker",
+    Param("camera", str, "cam0", "camera name (topics ss/camera/NAME/...)"),
+    Param("calibration", str, None, "calibration TOML (unset: the packaged one)"),
+    Param("use_estimator", bool, True, "centre the windows on the estimator's models"),
+    Param("annotations", bool, True, "publish what it read as foxglove.ImageAnnotations"),
+    Param("tracker", dict, {}, "TrackerConfig overrides (swingstrike/vision/config.py)",
+          check=dataclass_table(TrackerConfig)),
+    Param("frames", str, "latest", "\"latest\": skip to the newest field (live); \"all\": "
+          "every field in order (deterministic reprocessing)", choices=("latest", "all")),
+    Param("pixel_pitch_mm", float, PIXEL_PITCH_MM, "the camera's pixel pitch, mm",
+          gt=0.0, le=1.0),
+)
+
 
 class TrackerProcess:
     """Wires swingstrike.vision.Tracker to frames, models and the bus."""
 
     def __init__(self, node: Node, params: dict[str, Any]) -> None:
+        params = PARAMS.check(params)   # (already checked by process_main; tests build it)
         self.node = node
-        self.camera = str(params.get("camera", "cam0"))
-        self.tracker = Tracker(TrackerConfig(**params.get("tracker", {})))
-        self.pixel_pitch_mm = float(params.get("pixel_pitch_mm", PIXEL_PITCH_MM))
-        self.use_estimator = bool(params.get("use_estimator", True))
-        self.annotate = bool(params.get("annotations", True))
+        self.camera = params["camera"]
+        self.tracker = Tracker(TrackerConfig(**params["tracker"]))
+        self.pixel_pitch_mm = params["pixel_pitch_mm"]
+        self.use_estimator = params["use_estimator"]
+        self.annotate = params["annotations"]
         self.maps: list[PseudoMap] | None = None
-        self._cal_path = params.get("calibration")
+        self._cal_path = params["calibration"]
         self.models: dict[int, Any] = {}                 # the models used for this field
         self.history: dict[int, deque] = {}               # recent models per ball
         self._last_exposure_ns: int | None = None
@@ -70,9 +87,7 @@ class TrackerProcess:
         self._reset_ns = 0
         self._last_bg_query = 0.0
         self._not_found_since: float | None = None
-        keep = str(params.get("frames", "latest"))
-        if keep not in ("latest", "all"):
-            raise ValueError(f"frames must be 'latest' or 'all', got {keep!r}")
+        keep = params["frames"]
         # commands first: the main loop drains the inboxes in this order, so a reset that
         # has arrived applies before a field that arrived with it
         node.subscribe(topics.COMMAND, ExperimentCommand, self.on_command)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -50,7 +51,8 @@ class ProcessConfig:
     cores: tuple[int, ...] = ()
     rt_priority: int = 0
     restart: str = "on-failure"
-    max_restarts: int = 5
+    max_restarts: int = 5           # at most this many restarts ...
+    restart_window_s: float = 60.0  # ... within any window this long (s); then it has failed
     backoff_s: float = 0.2
     backoff_max_s: float = 5.0
     required: bool = True
@@ -125,9 +127,40 @@ def _build(cls: type, table: dict[str, Any], where: str, **extra: Any) -> Any:
         raise LaunchError(f"{where}: {exc}") from None
     for f in fields(cls):
         v = getattr(obj, f.name)
-        if f.type in ("float", "int") and not isinstance(v, (int, float)):
-            raise LaunchError(f"{where}: {f.name} must be a number, got {v!r}")
+        if f.type == "bool" and not isinstance(v, bool):
+            raise LaunchError(f"{where}: {f.name} must be true or false, got {v!r}")
+        if f.type == "int" and (isinstance(v, bool) or not isinstance(v, int)):
+            raise LaunchError(f"{where}: {f.name} must be an integer, got {v!r}")
+        if f.type == "float" and (isinstance(v, bool) or not isinstance(v, (int, float))
+                                  or not math.isfinite(v)):
+            raise LaunchError(f"{where}: {f.name} must be a finite number, got {v!r}")
+        if f.type == "str" and not isinstance(v, str):
+            raise LaunchError(f"{where}: {f.name} must be a string, got {v!r}")
     return obj
+
+
+def _check_range(obj: Any, where: str, name: str, *, gt: float | None = None,
+                 ge: float | None = None, le: float | None = None) -> None:
+    """Refuse ``obj.name`` outside (gt, ...] / [ge, ...] / [..., le], saying what is allowed."""
+    v = getattr(obj, name)
+    if ((gt is not None and not v > gt) or (ge is not None and not v >= ge)
+            or (le is not None and not v <= le)):
+        bounds = [f"{op} {b:g}" for op, b in ((">", gt), (">=", ge), ("<=", le)) if b is not None]
+        raise LaunchError(f"{where}: {name} must be {' and '.join(bounds)}, got {v!r}")
+
+
+# Ranges of the [supervisor] and [process.*] numbers: periods and timeouts finite and > 0
+# (a period of 0 would make a loop spin), counts >= 0.
+_SUPERVISOR_RANGES = {"status_interval_s": {"gt": 0.0, "le": 3600.0},
+                      "heartbeat_timeout_s": {"gt": 0.0, "le": 3600.0},
+                      "stable_after_s": {"ge": 0.0, "le": 86400.0}}
+_PROCESS_RANGES = {"max_restarts": {"ge": 0},
+                   "restart_window_s": {"gt": 0.0, "le": 86400.0},
+                   "backoff_s": {"ge": 0.0, "le": 3600.0},
+                   "backoff_max_s": {"ge": 0.0, "le": 3600.0},
+                   "stop_timeout_s": {"gt": 0.0, "le": 3600.0},
+                   "heartbeat_period_s": {"gt": 0.0, "le": 60.0},
+                   "ready_timeout_s": {"gt": 0.0, "le": 3600.0}}
 
 
 def load_launch(path: str | Path) -> LaunchConfig:
@@ -141,6 +174,8 @@ def load_launch(path: str | Path) -> LaunchConfig:
         raise LaunchError(f"{path}: not valid TOML: {exc}") from None
     bus = _build(BusConfig, raw.get("bus", {}), f"{path} [bus]")
     sup = _build(SupervisorConfig, raw.get("supervisor", {}), f"{path} [supervisor]")
+    for key, bounds in _SUPERVISOR_RANGES.items():
+        _check_range(sup, f"{path} [supervisor]", key, **bounds)
     core_sets = _core_sets(raw.get("cores", {}), f"{path} [cores]")
     defaults = raw.get("defaults", {})
     procs = []
@@ -155,9 +190,10 @@ def load_launch(path: str | Path) -> LaunchConfig:
         if p.restart not in RESTART_POLICIES:
             raise LaunchError(f"{where}: restart must be one of {', '.join(RESTART_POLICIES)}, "
                               f"got {p.restart!r}")
-        if p.stop_timeout_s <= 0 or p.backoff_s < 0 or p.max_restarts < 0:
-            raise LaunchError(f"{where}: stop_timeout_s must be > 0, backoff_s and "
-                              "max_restarts >= 0")
+        for key, bounds in _PROCESS_RANGES.items():
+            _check_range(p, where, key, **bounds)
+        if not isinstance(p.params, dict):
+            raise LaunchError(f"{where}: params must be a table, got {p.params!r}")
         procs.append(p)
     unknown = sorted(set(raw) - {"bus", "supervisor", "cores", "defaults", "process", "stand"})
     if unknown:

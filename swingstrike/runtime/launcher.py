@@ -33,9 +33,16 @@ def main() -> int:
     if setup is None:
         print(f"{sys.argv[1]} has no setup(node, params)", file=sys.stderr)
         return 2
+    from swingstrike.runtime.params import ParamsError, declared_params
     from swingstrike.runtime.process import process_main
 
-    return process_main(setup, sys.argv[2:], evaluation=bool(getattr(module, "EVALUATION", False)))
+    try:
+        params = declared_params(module)   # the same declaration the supervisor checked
+    except ParamsError as exc:
+        print(f"ERROR   {exc}", file=sys.stderr)
+        return 2
+    return process_main(setup, sys.argv[2:], params=params,
+                        evaluation=bool(getattr(module, "EVALUATION", False)))
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ logged rejection, never an exception that kills the process.
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import sys
@@ -39,6 +40,13 @@ DEADLINE_RETRY_S = 0.01   # a deadline timer whose call failed is retried this m
 
 LEVELS = {"debug": LogLevel.LOG_LEVEL_DEBUG, "info": LogLevel.LOG_LEVEL_INFO,
           "warning": LogLevel.LOG_LEVEL_WARNING, "error": LogLevel.LOG_LEVEL_ERROR}
+
+
+def _check_period_s(period_s: Any, what: str) -> None:
+    """Refuse a timer period that is not a finite number of seconds > 0 (ValueError)."""
+    if (isinstance(period_s, bool) or not isinstance(period_s, (int, float))
+            or not math.isfinite(period_s) or not period_s > 0.0):
+        raise ValueError(f"{what} must be a finite number of seconds > 0, got {period_s!r}")
 
 
 class EvaluationOnly(PermissionError):
@@ -124,6 +132,7 @@ class Node:
         self.status = "ok"
         self._reject_logs: dict[str, int] = {}
 
+        _check_period_s(settings.heartbeat_period_s, "heartbeat_period_s")
         self.cores, warn = pin_to_cores(settings.cores)
         self._pending_warnings = [w for w in (warn,) if w]
         self.realtime, warn = request_fifo(settings.rt_priority)
@@ -191,9 +200,12 @@ class Node:
         self._subscribers.append(self.session.declare_subscriber(key, on_sample))
 
     def every(self, period_s: float, fn: Callable[[], Any]) -> None:
-        """Call ``fn`` every ``period_s`` seconds from the main loop."""
-        if not period_s > 0.0:
-            raise ValueError(f"timer period must be > 0 s, got {period_s!r}")
+        """Call ``fn`` every ``period_s`` seconds from the main loop.
+
+        Raises ValueError unless ``period_s`` is a finite number > 0: a period of 0, a
+        negative or a NaN one would make the loop spin (under SCHED_FIFO, starve its core).
+        """
+        _check_period_s(period_s, "timer period")
         self._timers.append(_Timer(period_s, fn, time.monotonic() + period_s))
 
     def at_deadlines(self, fn: Callable[[], float], first_s: float | None = None) -> None:

@@ -4,22 +4,26 @@ from __future__ import annotations
 
 import argparse
 import gc
-import json
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
 from swingstrike.runtime.config import LaunchError, load_launch
 from swingstrike.runtime.node import Node
+from swingstrike.runtime.params import ParamSpec, declared_params, parse_assignment
 
 Setup = Callable[[Node, dict[str, Any]], Any]
 
 
 def process_main(setup: Setup, argv: Sequence[str] | None = None, *,
-                 evaluation: bool = False) -> int:
+                 evaluation: bool = False, params: ParamSpec | None = None) -> int:
     """Parse ``--launch FILE --name NAME [--run-dir DIR --run-id ID]``, build the node, run setup.
 
-    ``setup(node, params)`` wires the process (subscriptions, timers) and may return an
+    The process's params (launch.toml's, then each ``--param KEY=VALUE``) are checked
+    against ``params``, by default the declaration of the module that defines ``setup``
+    (swingstrike.runtime.params), before the node is built: an invalid one is a one-line
+    error and exit status 2. ``setup(node, params)`` gets them checked and completed (every
+    declared key, of its type), wires the process (subscriptions, timers) and may return an
     object with a ``close()`` that is called before the session closes. Exit status: 0 on
     a clean stop, 2 on a configuration error, 1 when setup fails.
     """
@@ -37,23 +41,30 @@ def process_main(setup: Setup, argv: Sequence[str] | None = None, *,
     except LaunchError as exc:
         print(f"ERROR   {exc}", file=sys.stderr)
         return 2
-    params = dict(settings.params)
-    for item in args.param:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            print(f"ERROR   --param {item!r}: expected KEY=VALUE", file=sys.stderr)
-            return 2
-        try:
-            params[key] = json.loads(value)
-        except json.JSONDecodeError:
-            params[key] = value
+    values = dict(settings.params)
+    try:
+        for item in args.param:
+            try:
+                key, value = parse_assignment(item)
+            except LaunchError as exc:
+                raise LaunchError(f"--param {exc}") from None
+            values[key] = value
+        if params is None:
+            module = sys.modules.get(getattr(setup, "__module__", ""))
+            if module is None:
+                raise LaunchError(f"{args.name}: cannot tell which module declares its params")
+            params = declared_params(module)
+        checked = params.check(values, process=settings.name)
+    except LaunchError as exc:
+        print(f"ERROR   {exc}", file=sys.stderr)
+        return 2
     node = Node(settings, launch.bus, run_dir=args.run_dir, run_id=args.run_id,
                 evaluation=evaluation)
     node.launch = launch  # type: ignore[attr-defined]
     worker = None
     try:
         try:
-            worker = setup(node, params)
+            worker = setup(node, checked)
         except (LaunchError, ValueError, FileNotFoundError) as exc:
             node.log("error", f"cannot start: {exc}")
             return 2

@@ -24,6 +24,15 @@ ALL = f"{PREFIX}/**"
 # Keys no pipeline process may subscribe to: the simulator's ground truth.
 EVALUATION_ONLY = (TRUTH,)
 
+# Keys whose samples move the arm or drive the experiment: the sequencer's setpoints, the
+# arm driver's state (the sequencer and planner act on it), the planner's strike plans and
+# the experiment's commands. `swingstrike replay` never republishes them unless they are
+# named one by one, and not at all while an arm driver is alive (swingstrike.tools.replay).
+ACTUATOR_TOPICS = (SETPOINT, ARM_STATE, PLAN, COMMAND)
+# Processes that drive the arm (the simulated stand plays the arm driver): their heartbeat
+# or liveliness token on the bus means a live arm.
+ARM_DRIVER_PROCESSES = ("sim_stand",)
+
 
 def is_evaluation_only(key: str) -> bool:
     """True when a key (or key expression) could deliver the simulator's truth."""

@@ -1,17 +1,27 @@
-"""MCAP logs record by record: `swingstrike log info` / `log recover`, and decoding from the file's own schemas."""
+"""MCAP logs record by record: `swingstrike log info` / `log recover`, and decoding from the file's own schemas.
+
+A run's log is one or more segment files in the run directory: ``<run-id>.mcap``, then
+``<run-id>.1.mcap``, ``<run-id>.2.mcap``, ... when the recorder was restarted during the run
+(a restarted recorder never overwrites what its predecessor wrote; procs/recorder.py).
+:func:`segment_path` names them, :func:`find_segments` finds them, and :func:`scan_log` reads
+them all as one log; every tool that reads a run's log goes through these.
+"""
 
 from __future__ import annotations
 
+import dataclasses
+import glob
 import heapq
 import io
 import json
 import os
+import re
 import struct
 import zlib
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from google.protobuf.message import DecodeError
@@ -22,8 +32,9 @@ from mcap.opcode import Opcode
 from mcap.records import (Attachment, Channel, ChunkIndex, DataEnd, Footer, Header, Message,
                           Metadata, Schema, Statistics)
 from mcap.writer import CompressionType, Writer
-from rich.console import Console
-from rich.table import Table
+
+if TYPE_CHECKING:   # rich is imported where it prints: the recorder imports this module
+    from rich.console import Console
 
 MAGIC = b"\x89MCAP0\r\n"
 FRAME_SCHEMA = "swingstrike.Frame"
@@ -43,6 +54,8 @@ class SchemaError(ValueError):
 
 def consoles() -> tuple[Console, Console]:
     """stdout and stderr consoles for the log commands (160 columns when not a terminal)."""
+    from rich.console import Console  # noqa: PLC0415
+
     out = Console()
     err = Console(stderr=True)
     return (out if out.is_terminal else Console(width=160),
@@ -53,6 +66,74 @@ def report_error(err: Console, exc: Exception) -> int:
     """Print a user-facing error as one line; the exit status for it (2)."""
     err.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
     return 2
+
+
+# -- the segment files of a run's log ------------------------------------------------------------
+
+LOG_SUFFIX = ".mcap"
+RECOVERED_SUFFIX = ".recovered.mcap"   # what `log recover` writes beside a log
+# <run-id>.<index>.mcap, index 1, 2, ...: a segment after the first
+_LATER_SEGMENT = re.compile(r"(?P<run>.+)\.(?P<index>[1-9][0-9]*)\.mcap")
+
+
+def segment_path(run_dir: str | Path, run_id: str, index: int) -> Path:
+    """Where segment ``index`` of run ``run_id``'s log goes in ``run_dir``.
+
+    Segment 0 is ``<run-id>.mcap``; segment N >= 1 (a restarted recorder's) is
+    ``<run-id>.N.mcap``. Raises ValueError for an empty run id, one with a path separator,
+    or a negative index.
+    """
+    if not run_id or "/" in run_id or run_id in (".", ".."):
+        raise ValueError(f"run id must be a plain file name stem, got {run_id!r}")
+    if isinstance(index, bool) or not isinstance(index, int) or index < 0:
+        raise ValueError(f"segment index must be an integer >= 0, got {index!r}")
+    name = f"{run_id}{LOG_SUFFIX}" if index == 0 else f"{run_id}.{index}{LOG_SUFFIX}"
+    return Path(run_dir) / name
+
+
+def _later_segment_of(path: Path) -> tuple[str, int] | None:
+    """(run id, index) when ``path`` is segment N >= 1 of a run whose first segment exists."""
+    m = _LATER_SEGMENT.fullmatch(path.name)
+    if m is None or not (path.parent / f"{m['run']}{LOG_SUFFIX}").is_file():
+        return None
+    return m["run"], int(m["index"])
+
+
+def find_segments(path: str | Path) -> list[Path]:
+    """The files of the log at ``path``, in recording order (segment index).
+
+    - ``<run-id>.mcap``: it and every ``<run-id>.N.mcap`` beside it (N = 1, 2, ...).
+    - a directory: the log of the one run in it (its ``<run-id>.mcap`` and segments); a
+      LogError when it holds no log or the logs of several runs.
+    - ``<run-id>.N.mcap`` whose ``<run-id>.mcap`` exists: that segment alone (asked for by name).
+    - any other path: just that file (whether it exists is the reader's to say).
+    """
+    path = Path(path)
+    if path.is_dir():
+        firsts = sorted(p for p in path.glob(f"*{LOG_SUFFIX}")
+                        if p.is_file() and not p.name.endswith(RECOVERED_SUFFIX)
+                        and _later_segment_of(p) is None)
+        if not firsts:
+            raise LogError(f"{path}: no MCAP log (<run-id>{LOG_SUFFIX}) in this directory")
+        if len(firsts) > 1:
+            names = ", ".join(p.name for p in firsts[:5]) + (", ..." if len(firsts) > 5 else "")
+            raise LogError(f"{path} holds the logs of {len(firsts)} runs ({names}); "
+                           "give one of them")
+        path = firsts[0]
+    if path.suffix != LOG_SUFFIX or _later_segment_of(path) is not None:
+        return [path]
+    run_id = path.name[: -len(LOG_SUFFIX)]
+    later: dict[int, Path] = {}
+    for p in path.parent.glob(f"{glob.escape(run_id)}.*{LOG_SUFFIX}"):
+        m = _LATER_SEGMENT.fullmatch(p.name)
+        if m is not None and m["run"] == run_id and p.is_file():
+            later[int(m["index"])] = p
+    return [path, *(later[i] for i in sorted(later))]
+
+
+def resolve_log(path: str | Path) -> Path:
+    """The first file of the log at ``path`` (a directory: its run's ``<run-id>.mcap``)."""
+    return find_segments(path)[0]
 
 
 # -- decoding from the schemas inside the file ---------------------------------------------------
@@ -147,6 +228,10 @@ class Unit:
     messages: int = 0
     channel_counts: dict[int, int] = field(default_factory=dict)
     loose: list[Message] | None = None
+    # In a log of several segment files: the file holding this unit (None: the scan's own
+    # path) and, for segments after the first, file channel id -> the log's channel id.
+    path: Path | None = None
+    channel_map: dict[int, int] | None = None
 
     @property
     def ok(self) -> bool:
@@ -201,14 +286,28 @@ class LogScan:
     invalid: bool = False          # scanning stopped at a record that made no sense
     orphans: int = 0               # messages whose channel was never defined (lost)
     problems: list[str] = field(default_factory=list)
+    # A log of several segment files (see find_segments): each readable file's own scan, in
+    # order; the fields above then describe the whole (channel and schema ids are the log's,
+    # ``path`` is the first file, ``size`` their sum). Empty for a log of one file.
+    segments: list[LogScan] = field(default_factory=list)
+    unreadable: list[str] = field(default_factory=list)   # segment files that are not MCAP
+
+    @property
+    def files(self) -> list[LogScan]:
+        """The scan of each file read: the segments of a log of several, else this one."""
+        return self.segments or [self]
 
     @property
     def finalised(self) -> bool:
-        """Footer read and closing magic present: the writer finished."""
+        """Footer read and closing magic present: the writer finished (every segment's)."""
+        if self.segments:
+            return not self.unreadable and all(s.finalised for s in self.segments)
         return self.footer is not None and self.closing_magic
 
     @property
     def has_summary(self) -> bool:
+        if self.segments:
+            return all(s.has_summary for s in self.segments)
         return self.footer is not None and self.footer.summary_start != 0
 
     @property
@@ -252,20 +351,23 @@ class LogScan:
         return sorted({c.topic for c in self.channels.values()})
 
     def load(self, unit: Unit) -> list[Message]:
-        """The messages of one good unit (decompressed again from the file)."""
+        """The messages of one good unit (decompressed again from its file), with the log's
+        channel ids."""
         if unit.loose is not None:
             return list(unit.loose)
+        path = unit.path or self.path
         try:
-            with self.path.open("rb") as f:
+            with path.open("rb") as f:
                 f.seek(unit.data_offset)
                 data = f.read(unit.compressed_size)
         except OSError as exc:
-            raise LogError(f"{self.path}: cannot read ({exc.strerror})") from None
+            raise LogError(f"{path}: cannot read ({exc.strerror})") from None
         records, problem = _open_chunk(unit, data)
         if problem:
-            raise LogError(f"{self.path}: chunk at offset {unit.offset} changed since it "
+            raise LogError(f"{path}: chunk at offset {unit.offset} changed since it "
                            f"was checked: {problem}")
-        return [r for r in records if isinstance(r, Message)]
+        messages = [r for r in records if isinstance(r, Message)]
+        return messages if unit.channel_map is None else _remap(messages, unit.channel_map)
 
 
 def _decompress(compression: str, data: bytes, size: int) -> bytes:
@@ -549,7 +651,26 @@ class _Scanner:
 
 
 def scan_log(path: str | Path, on_message: MessageHook | None = None) -> LogScan:
-    """Read an MCAP file record by record from the start, tolerating a truncated tail.
+    """Read the whole log at ``path``: every segment file :func:`find_segments` names, as one.
+
+    A log of one file is :func:`scan_file`'s scan of it. A log of several is one LogScan
+    whose channels and schemas are the union of the files' (a channel that is the same
+    topic, encoding and schema in two files is one channel of the log) and whose units are
+    every file's; ``segments`` holds each file's own scan, and :func:`iter_ordered` gives
+    the messages of all of them in log-time order. Each file is read up to its damage like
+    a single file (a SIGKILLed recorder's cut tail included); a segment file that is not
+    MCAP at all (empty: killed before it wrote its header) is listed in ``unreadable`` and
+    skipped. ``on_message`` sees every message with the log's channel, file by file.
+    Raises LogError when no file of the log can be read.
+    """
+    paths = find_segments(path)
+    if len(paths) == 1:
+        return scan_file(paths[0], on_message)
+    return _SegmentMerger(on_message).scan(paths)
+
+
+def scan_file(path: str | Path, on_message: MessageHook | None = None) -> LogScan:
+    """Read one MCAP file record by record from the start, tolerating a truncated tail.
 
     Every chunk is decompressed and its CRC compared; ``on_message(channel, schema,
     message)`` sees every message of every good chunk in file order (a bad chunk yields
@@ -582,6 +703,172 @@ def scan_log(path: str | Path, on_message: MessageHook | None = None) -> LogScan
         scan.problems.append(f"summary indexes {scan.chunk_indexes} chunks, the data section "
                              f"holds {len(scan.chunks)}")
     return scan
+
+
+def _remap(messages: list[Message], channel_map: dict[int, int]) -> list[Message]:
+    """Messages with the log's channel ids; those of channels never defined are dropped."""
+    out = []
+    for m in messages:
+        cid = channel_map.get(m.channel_id)
+        if cid is None:
+            continue
+        out.append(m if cid == m.channel_id else dataclasses.replace(m, channel_id=cid))
+    return out
+
+
+class _SegmentIds:
+    """Maps one segment file's schema and channel ids to the log's (see :class:`_SegmentMerger`).
+
+    The first file keeps its own ids, so a log of one file and the first segment of a log of
+    several read alike. A later file's schema or channel that is the same as one already in
+    the log (same content; same topic, encoding and schema) takes that one's id; otherwise
+    its own id plus an offset above every id the log has so far.
+    """
+
+    def __init__(self, log: LogScan, keys: _LogKeys, first: bool) -> None:
+        self.log = log
+        self.keys = keys
+        self.first = first
+        referenced = max((c.schema_id for c in log.channels.values()), default=0)
+        self.schema_offset = 0 if first else max(max(log.schemas, default=0), referenced)
+        self.channel_offset = 0 if first else max(log.channels, default=0)
+        self.channels: dict[int, int] = {}       # file channel id -> log channel id
+
+    def schema_id(self, schema: Schema | None, file_schema_id: int) -> int:
+        if self.first:
+            if schema is not None:
+                self.log.schemas.setdefault(file_schema_id, schema)
+                self.keys.schemas.setdefault((schema.name, schema.encoding, schema.data),
+                                             file_schema_id)
+            return file_schema_id
+        if schema is None:    # no schema, or one defined in a lost chunk
+            return 0
+        key = (schema.name, schema.encoding, schema.data)
+        sid = self.keys.schemas.get(key)
+        if sid is None:
+            sid = self.schema_offset + schema.id
+            self.keys.schemas[key] = sid
+            self.log.schemas[sid] = dataclasses.replace(schema, id=sid)
+        return sid
+
+    def channel(self, channel: Channel, schema: Schema | None) -> Channel:
+        """The log's channel for one of the file's channels."""
+        cid = self.channels.get(channel.id)
+        if cid is not None:
+            return self.log.channels[cid]
+        sid = self.schema_id(schema, channel.schema_id)
+        key = (channel.topic, channel.message_encoding, sid)
+        if self.first:
+            cid = channel.id
+            self.log.channels[cid] = channel
+            self.keys.channels.setdefault(key, cid)
+        else:
+            cid = self.keys.channels.get(key)
+            if cid is None:
+                cid = self.channel_offset + channel.id
+                self.keys.channels[key] = cid
+                self.log.channels[cid] = dataclasses.replace(channel, id=cid, schema_id=sid)
+        self.channels[channel.id] = cid
+        return self.log.channels[cid]
+
+
+@dataclass
+class _LogKeys:
+    """Content keys of the log's schemas and channels so far, to their ids."""
+
+    schemas: dict[tuple[str, str, bytes], int] = field(default_factory=dict)
+    channels: dict[tuple[str, str, int], int] = field(default_factory=dict)
+
+
+class _SegmentMerger:
+    """Scans the segment files of one log in order into one LogScan (see :func:`scan_log`)."""
+
+    def __init__(self, hook: MessageHook | None) -> None:
+        self.hook = hook
+        self.keys = _LogKeys()
+
+    def scan(self, paths: list[Path]) -> LogScan:
+        log: LogScan | None = None
+        unreadable: list[str] = []
+        first_error: LogError | None = None
+        scans: list[LogScan] = []
+        for path in paths:
+            if log is None:
+                log = LogScan(path=path, size=0)
+            ids = _SegmentIds(log, self.keys, first=not scans)
+            try:
+                scan = scan_file(path, self._hook(ids, log))
+            except LogError as exc:
+                unreadable.append(str(exc))
+                first_error = first_error or exc
+                continue
+            if not scans:
+                log.path, log.header = scan.path, scan.header
+            scans.append(scan)
+            self._add(log, scan, ids)
+        if not scans:
+            assert first_error is not None
+            raise first_error
+        assert log is not None
+        log.segments, log.unreadable = scans, unreadable
+        log.size = sum(s.size for s in scans)
+        log.stop_offset = log.size - sum(s.lost_bytes for s in scans)
+        last = scans[-1]
+        log.footer, log.closing_magic = last.footer, all(s.closing_magic for s in scans)
+        log.data_end = all(s.data_end for s in scans)
+        unfinished = [f"{s.path.name}: {s.stop_reason}" for s in scans if not s.finalised]
+        log.stop_reason = ("; ".join(unfinished) if unfinished
+                           else f"{len(scans)} segments, each complete")
+        log.problems += [f"segment not read: {u}" for u in unreadable]
+        return log
+
+    def _hook(self, ids: _SegmentIds, log: LogScan) -> MessageHook | None:
+        user = self.hook
+        if user is None:
+            return None
+
+        def on_message(channel: Channel, schema: Schema | None, msg: Message) -> None:
+            ch = ids.channel(channel, schema)
+            if ch.id != msg.channel_id:
+                msg = dataclasses.replace(msg, channel_id=ch.id)
+            user(ch, log.schema_of(ch), msg)
+
+        return on_message
+
+    @staticmethod
+    def _add(log: LogScan, scan: LogScan, ids: _SegmentIds) -> None:
+        for sid, schema in sorted(scan.schemas.items()):
+            ids.schema_id(schema, sid)
+        for _, channel in sorted(scan.channels.items()):
+            ids.channel(channel, scan.schema_of(channel))
+        cmap = None if ids.first else dict(ids.channels)
+        for u in scan.units:
+            counts = u.channel_counts if cmap is None else {
+                cmap[c]: n for c, n in u.channel_counts.items() if c in cmap}
+            loose = (u.loose if cmap is None or u.loose is None else _remap(u.loose, cmap))
+            log.units.append(dataclasses.replace(u, index=len(log.units), path=scan.path,
+                                                 channel_map=cmap, channel_counts=counts,
+                                                 loose=loose))
+        for cid, st in scan.stats.items():
+            mine = log.stats.get(ids.channels.get(cid, cid))
+            if mine is None:
+                log.stats[ids.channels.get(cid, cid)] = dataclasses.replace(st)
+            elif st.messages:
+                if mine.messages == 0:
+                    mine.first_ns, mine.last_ns = st.first_ns, st.last_ns
+                    mine.first_publish_ns, mine.last_publish_ns = (st.first_publish_ns,
+                                                                   st.last_publish_ns)
+                mine.messages += st.messages
+                mine.bytes += st.bytes
+                mine.first_ns, mine.last_ns = min(mine.first_ns, st.first_ns), max(mine.last_ns, st.last_ns)
+                mine.first_publish_ns = min(mine.first_publish_ns, st.first_publish_ns)
+                mine.last_publish_ns = max(mine.last_publish_ns, st.last_publish_ns)
+        log.metadata += scan.metadata
+        log.attachments += scan.attachments
+        log.chunk_indexes += scan.chunk_indexes
+        log.orphans += scan.orphans
+        log.invalid = log.invalid or scan.invalid
+        log.problems += [f"{scan.path.name}: {p}" for p in scan.problems]
 
 
 def iter_ordered(scan: LogScan, channel_ids: Iterable[int] | None = None,
@@ -788,12 +1075,66 @@ class InfoCollector:
 
 
 def _unit_json(u: Unit) -> dict[str, Any]:
-    return {"offset": u.offset, "status": u.status, "start_ns": u.start_ns, "end_ns": u.end_ns,
-            "compressed_bytes": u.compressed_size}
+    out = {"offset": u.offset, "status": u.status, "start_ns": u.start_ns, "end_ns": u.end_ns,
+           "compressed_bytes": u.compressed_size}
+    if u.path is not None:
+        out["file"] = str(u.path)
+    return out
+
+
+def _stopped_json(scan: LogScan) -> dict[str, Any]:
+    """Where reading one file stopped, and the record it was cut in."""
+    tail = scan.tail
+    return {"offset": scan.stop_offset, "reason": scan.stop_reason,
+            "lost_bytes": scan.lost_bytes, "invalid": scan.invalid,
+            "truncated_tail": None if tail is None else {
+                "offset": tail.offset, "record": tail.opcode,
+                "have_bytes": tail.have_bytes, "need_bytes": tail.need_bytes,
+                "start_ns": tail.start_ns, "end_ns": tail.end_ns}}
+
+
+def _chunks_json(units: list[Unit]) -> dict[str, Any]:
+    chunks = [u for u in units if u.loose is None]
+    return {"total": len(chunks),
+            "ok": sum(u.ok for u in chunks),
+            "crc_checked": sum(u.ok and u.crc != 0 for u in chunks),
+            "without_crc": sum(u.ok and u.crc == 0 for u in chunks),
+            "bad": [_unit_json(u) for u in chunks if not u.ok],
+            "compression": sorted({u.compression or "none" for u in chunks})}
+
+
+def _metadata_json(scan: LogScan) -> dict[str, dict[str, str]]:
+    return {m.name: dict(m.metadata) for m in scan.metadata}
+
+
+def _segments_json(scan: LogScan) -> list[dict[str, Any]]:
+    """One entry per file of the log, in order, with the log time missing before each."""
+    out = []
+    previous_end: int | None = None
+    for position, f in enumerate(scan.files):
+        meta = _metadata_json(f).get("swingstrike", {})
+        start = f.start_ns if f.message_count else None
+        end = f.end_ns if f.message_count else None
+        out.append({
+            "path": str(f.path), "position": position, "segment": meta.get("segment"),
+            "size_bytes": f.size, "finalised": f.finalised, "summary": f.has_summary,
+            "damaged": f.damaged, "stopped": _stopped_json(f), "chunks": _chunks_json(f.units),
+            "messages": f.message_count, "start_ns": start, "end_ns": end,
+            "gap_before_s": (None if previous_end is None or start is None
+                             else (start - previous_end) * 1e-9),
+            "metadata": _metadata_json(f)})
+        if end is not None:
+            previous_end = end
+    return out
 
 
 def log_info(path: str | Path) -> dict[str, Any]:
-    """Everything `swingstrike log info` reports, as plain JSON-able data."""
+    """Everything `swingstrike log info` reports, as plain JSON-able data.
+
+    A log of several segment files is reported as one (counts, topics, frames over all of
+    them) with each file's own state under ``segments``; the top-level ``metadata`` is the
+    first file's and ``stopped`` the last file's (where the log ends).
+    """
     collector = InfoCollector()
     scan = scan_log(path, collector)
     topics = []
@@ -811,34 +1152,28 @@ def log_info(path: str | Path) -> dict[str, Any]:
             "undecodable": collector.undecodable.get(cid, 0),
             "undecodable_reason": collector.reasons.get(cid),
         })
-    chunks = scan.chunks
-    tail = scan.tail
+    files = scan.files
+    statistics = [f.statistics for f in files]
     return {
         "path": str(scan.path), "size_bytes": scan.size,
         "profile": scan.header.profile if scan.header else None,
         "library": scan.header.library if scan.header else None,
-        "metadata": {m.name: dict(m.metadata) for m in scan.metadata},
+        "metadata": _metadata_json(files[0]),
+        "segment_count": len(files),
+        "segments": _segments_json(scan),
+        "unreadable_segments": list(scan.unreadable),
         "finalised": scan.finalised, "summary": scan.has_summary, "damaged": scan.damaged,
-        "stopped": {"offset": scan.stop_offset, "reason": scan.stop_reason,
-                    "lost_bytes": scan.lost_bytes, "invalid": scan.invalid,
-                    "truncated_tail": None if tail is None else {
-                        "offset": tail.offset, "record": tail.opcode,
-                        "have_bytes": tail.have_bytes, "need_bytes": tail.need_bytes,
-                        "start_ns": tail.start_ns, "end_ns": tail.end_ns}},
-        "chunks": {"total": len(chunks),
-                   "ok": sum(u.ok for u in chunks),
-                   "crc_checked": sum(u.ok and u.crc != 0 for u in chunks),
-                   "without_crc": sum(u.ok and u.crc == 0 for u in chunks),
-                   "bad": [_unit_json(u) for u in chunks if not u.ok],
-                   "compression": sorted({u.compression or "none" for u in chunks})},
+        "stopped": _stopped_json(files[-1]),
+        "chunks": _chunks_json(scan.units),
         "messages_outside_chunks": sum(u.messages for u in scan.units if u.loose is not None),
         "messages": scan.message_count,
         "orphan_messages": scan.orphans,
         "start_ns": scan.start_ns if scan.message_count else None,
         "end_ns": scan.end_ns if scan.message_count else None,
         "duration_s": (scan.end_ns - scan.start_ns) * 1e-9 if scan.message_count else 0.0,
-        "summary_statistics": None if scan.statistics is None else {
-            "messages": scan.statistics.message_count, "chunks": scan.statistics.chunk_count},
+        "summary_statistics": None if any(st is None for st in statistics) else {
+            "messages": sum(st.message_count for st in statistics),   # type: ignore[union-attr]
+            "chunks": sum(st.chunk_count for st in statistics)},       # type: ignore[union-attr]
         "schemas": [{"id": s.id, "name": s.name, "encoding": s.encoding, "bytes": len(s.data)}
                     for s in sorted(scan.schemas.values(), key=lambda s: s.id)],
         "topics": topics,
@@ -863,34 +1198,66 @@ def _size(n: int) -> str:
     return f"{n} B"
 
 
-def print_info(info: dict[str, Any], console: Console) -> None:
-    """The rich rendering of :func:`log_info`."""
-    state = ("[green]finalised[/], summary present" if info["finalised"] and info["summary"]
-             else "[green]finalised[/], [yellow]no summary[/]" if info["finalised"]
-             else "[bold red]not finalised[/] (no footer: recorder killed or still writing)")
-    console.print(f"[bold]{info['path']}[/]  {_size(info['size_bytes'])}  {state}")
-    if info["library"]:
-        console.print(f"  written by {info['library']}"
-                      + (f", profile {info['profile']!r}" if info["profile"] else ""))
-    for name, meta in info["metadata"].items():
-        console.print(f"  metadata {name}: " + ", ".join(f"{k}={v}" for k, v in meta.items()))
-    ch = info["chunks"]
+def _state(finalised: bool, summary: bool) -> str:
+    return ("[green]finalised[/], summary present" if finalised and summary
+            else "[green]finalised[/], [yellow]no summary[/]" if finalised
+            else "[bold red]not finalised[/] (no footer: recorder killed or still writing)")
+
+
+def _print_file(f: dict[str, Any], console: Console, indent: str) -> None:
+    """Chunks and where reading stopped, for one file of a log (``f``: log_info or a segment)."""
+    ch = f["chunks"]
     crc = (f"{ch['crc_checked']} CRC ok" + (f", {ch['without_crc']} without CRC"
                                             if ch["without_crc"] else ""))
-    line = (f"  chunks: {ch['total']} complete ({', '.join(ch['compression']) or '-'}), "
+    line = (f"{indent}chunks: {ch['total']} complete ({', '.join(ch['compression']) or '-'}), "
             f"{ch['ok']} readable, {crc}")
     console.print(line if not ch["bad"] else line + f", [bold red]{len(ch['bad'])} bad[/]")
     for bad in ch["bad"]:
-        console.print(f"    [red]chunk at offset {bad['offset']}: {bad['status']}[/] "
+        console.print(f"{indent}  [red]chunk at offset {bad['offset']}: {bad['status']}[/] "
                       f"(log time {_t(bad['start_ns'])}..{_t(bad['end_ns'])} s lost)")
-    stop = info["stopped"]
-    style = "green" if info["finalised"] else "bold red" if stop["invalid"] else "yellow"
-    console.print(f"  read up to byte {stop['offset']} of {info['size_bytes']}: "
+    stop = f["stopped"]
+    style = "green" if f["finalised"] else "bold red" if stop["invalid"] else "yellow"
+    console.print(f"{indent}read up to byte {stop['offset']} of {f['size_bytes']}: "
                   f"[{style}]{stop['reason']}[/]")
     tail = stop["truncated_tail"]
     if tail and tail["start_ns"] is not None:
-        console.print(f"    the cut chunk covered log time {_t(tail['start_ns'])}.."
+        console.print(f"{indent}  the cut chunk covered log time {_t(tail['start_ns'])}.."
                       f"{_t(tail['end_ns'])} s")
+
+
+def print_info(info: dict[str, Any], console: Console) -> None:
+    """The rich rendering of :func:`log_info`."""
+    from rich.table import Table  # noqa: PLC0415
+
+    segments = info["segments"]
+    several = len(segments) > 1
+    console.print(f"[bold]{info['path']}[/]  {_size(info['size_bytes'])}  "
+                  + (f"{len(segments)} segments, " if several else "")
+                  + _state(info["finalised"], info["summary"]))
+    if info["library"]:
+        console.print(f"  written by {info['library']}"
+                      + (f", profile {info['profile']!r}" if info["profile"] else ""))
+    names = ", ".join(Path(sg["path"]).name for sg in segments)
+    console.print(f"  segments: {len(segments)} read ({names})"
+                  + (f", [bold red]{len(info['unreadable_segments'])} unreadable[/]"
+                     if info["unreadable_segments"] else ""))
+    for why in info["unreadable_segments"]:
+        console.print(f"    [red]not read: {why}[/]")
+    if not several:
+        for name, meta in info["metadata"].items():
+            console.print(f"  metadata {name}: " + ", ".join(f"{k}={v}" for k, v in meta.items()))
+        _print_file(info, console, "  ")
+    for sg in segments if several else ():
+        gap = sg["gap_before_s"]
+        console.print(f"  segment {sg['position']}: [bold]{Path(sg['path']).name}[/]  "
+                      f"{_size(sg['size_bytes'])}  {_state(sg['finalised'], sg['summary'])}"
+                      + (f"  [yellow](log time {gap:.3f} s after the previous segment's "
+                         "last message)[/]" if gap is not None else ""))
+        for name, meta in sg["metadata"].items():
+            console.print(f"    metadata {name}: " + ", ".join(f"{k}={v}" for k, v in meta.items()))
+        _print_file(sg, console, "    ")
+        console.print(f"    messages: {sg['messages']}  log time {_t(sg['start_ns'])} .. "
+                      f"{_t(sg['end_ns'])} s")
     console.print(f"  messages: {info['messages']}  duration {info['duration_s']:.3f} s  "
                   f"log time {_t(info['start_ns'])} .. {_t(info['end_ns'])} s (monotonic)")
     if info["summary_statistics"] is not None:
@@ -925,7 +1292,8 @@ def print_info(info: dict[str, Any], console: Console) -> None:
         console.print(f"  [yellow]warning: {p}[/]")
     if info["damaged"]:
         console.print("  [bold]this log is damaged or unfinished: "
-                      "`swingstrike log recover` rewrites what is readable[/]")
+                      "`swingstrike log recover` rewrites what is readable"
+                      + (" (of one segment file at a time)" if several else "") + "[/]")
 
 
 def cmd_info(path: Path, as_json: bool, console: Console) -> int:
@@ -1023,7 +1391,7 @@ def recover(src: str | Path, dst: str | Path | None = None, *, force: bool = Fal
             header = _read_header(src)
             writer.start(profile=header.profile if header else "",
                          library=header.library if header else "swingstrike log recover")
-            scan = scan_log(src, hook)
+            scan = scan_file(src, hook)     # one file: each segment of a log is its own
             if scan.message_count == 0:
                 raise LogError(f"{src}: no complete chunk with messages "
                                f"({scan.stop_reason}); nothing to recover")
@@ -1099,6 +1467,16 @@ def print_recover(rep: RecoverReport, console: Console) -> None:
 
 
 def cmd_recover(src: Path, out: Path | None, force: bool, console: Console) -> int:
-    """`swingstrike log recover`: 0 when written (whatever was lost is printed)."""
+    """`swingstrike log recover`: 0 when written (whatever was lost is printed).
+
+    It rewrites one file: given a directory, its run's first segment; the other segments
+    of a log of several are named so that each damaged one can be recovered too.
+    """
+    segments = find_segments(src)
+    src = segments[0]
     print_recover(recover(src, out, force=force), console)
+    if len(segments) > 1:
+        console.print(f"note: {src.name} is the first of {len(segments)} segment files of its "
+                      f"log; only it was rewritten (the others: "
+                      + ", ".join(p.name for p in segments[1:]) + ")")
     return 0

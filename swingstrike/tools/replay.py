@@ -1,4 +1,13 @@
-"""`swingstrike replay`: republish a recorded log over zenoh, byte for byte, paced on its log time."""
+"""`swingstrike replay`: republish a recorded log over zenoh, byte for byte, paced on its log time.
+
+Safety: a replay joins a stand that may be running, so by default it never publishes the
+topics that move the arm or drive the experiment (``topics.ACTUATOR_TOPICS``: setpoints,
+arm state, strike plans, experiment commands). They are replayed only when named one by
+one in ``--topics`` (a wildcard does not name them), and even then replay refuses, before
+publishing anything, while an arm driver is alive on the bus (its heartbeat, liveliness
+token or arm state seen within ``ARM_DRIVER_PROBE_S``). ``--replace`` replays into a private
+hub of its own (swingstrike.tools.replace) and is not affected.
+"""
 
 from __future__ import annotations
 
@@ -17,6 +26,7 @@ from google.protobuf import descriptor_pb2
 from google.protobuf.message import DecodeError
 from rich.console import Console
 
+from swingstrike.runtime import topics as keys
 from swingstrike.tools.logs import FrameRestorer, LogError, LogScan, iter_restored, scan_log
 
 if TYPE_CHECKING:
@@ -30,6 +40,14 @@ SYSTEM_PATTERNS = ("ss/heartbeat/**", "ss/log/**", "ss/alive/**")
 DERIVED_PATTERNS = ("ss/camera/*/image",)
 DERIVED_SCHEMAS = ("foxglove.RawImage", "foxglove.CompressedImage")
 FRAME_SCHEMA = "swingstrike.Frame"
+# How long replay looks for a live arm driver before publishing actuator topics, s: longer
+# than the 1 s heartbeat period, so a live driver's heartbeat is seen even when its
+# liveliness token is slow to arrive.
+ARM_DRIVER_PROBE_S = 1.5
+# Why each kind of topic is held back, and what replays it (the summary and errors say so).
+HELD_ACTUATOR = "moves the arm or drives the experiment: replayed only when named exactly in --topics"
+HELD_SYSTEM = "system topic: --include-system"
+HELD_DERIVED = "the recorder's Foxglove copy of the frames: --include-derived"
 
 
 class ReplayError(ValueError):
@@ -102,6 +120,12 @@ def is_system_topic(topic: str) -> bool:
     return any(topic_matches(p, topic) for p in SYSTEM_PATTERNS)
 
 
+def is_actuator_topic(topic: str) -> bool:
+    """Setpoints, arm state, strike plans, experiment commands (topics.ACTUATOR_TOPICS): what
+    would move a live arm or drive a live experiment if replayed."""
+    return topic in keys.ACTUATOR_TOPICS
+
+
 def is_derived_topic(topic: str, schema: str) -> bool:
     """The recorder's Foxglove copy of a camera's frames (ss/camera/NAME/image): not bus traffic."""
     return schema in DERIVED_SCHEMAS and any(topic_matches(p, topic) for p in DERIVED_PATTERNS)
@@ -140,6 +164,10 @@ class Selection:
     include_derived: bool = False       # the recorder's Foxglove images of the frames
     start_s: float = 0.0                # from the log's first message
     duration_s: float | None = None
+    # Leave out the actuator and command topics (is_actuator_topic) unless one is named
+    # exactly in ``topics``. run_replay, which publishes into a possibly running stand,
+    # always sets it; reading a log (iter_log) and --replace (a private hub) do not.
+    hold_back_actuators: bool = False
 
 
 @dataclass
@@ -153,6 +181,8 @@ class ReplayTopic:
     selected: bool = False
     skipped: str = ""                   # why a selected topic cannot be replayed
     outdated: str = ""                  # how its schema differs from the current one
+    held_back: str = ""                 # why a topic the patterns chose is left out by default
+    excluded: bool = False              # by --exclude
 
 
 class ReplaySource:
@@ -183,27 +213,40 @@ class ReplaySource:
 
     # -- construction steps -------------------------------------------------------------------
     def _damage(self, strict: bool) -> None:
+        """Warnings for what each file of the log lacks (a log of several segment files is
+        read file by file, each up to its damage); --strict refuses any."""
         scan = self.scan
+        t0 = scan.start_ns
         notes = []
-        if not scan.finalised:
-            tail = scan.tail
-            cut = ""
-            if tail is not None and tail.start_ns is not None:
-                cut = (f"; the cut chunk held log time {(tail.start_ns - scan.start_ns) * 1e-9:.3f}"
-                       f"..{(tail.end_ns - scan.start_ns) * 1e-9:.3f} s")  # type: ignore[operator]
-            notes.append(f"{self.path} is not finalised ({scan.stop_reason}{cut}): only its "
-                         f"{len(scan.good_units)} complete chunks, up to log time "
-                         f"{(scan.end_ns - scan.start_ns) * 1e-9:.3f} s, are replayed")
-        for u in scan.bad_units:
-            notes.append(f"{self.path}: chunk at offset {u.offset} is unreadable ({u.status}); "
-                         f"log time {(u.start_ns - scan.start_ns) * 1e-9:.3f}.."
-                         f"{(u.end_ns - scan.start_ns) * 1e-9:.3f} s is missing from the replay")
-        if scan.orphans:
-            notes.append(f"{self.path}: {scan.orphans} messages whose channel definition was "
-                         "lost are not replayed")
+        for f in scan.files:
+            if not f.finalised:
+                tail = f.tail
+                cut = ""
+                if tail is not None and tail.start_ns is not None:
+                    cut = (f"; the cut chunk held log time {(tail.start_ns - t0) * 1e-9:.3f}"
+                           f"..{(tail.end_ns - t0) * 1e-9:.3f} s")  # type: ignore[operator]
+                upto = (f", up to log time {(f.end_ns - t0) * 1e-9:.3f} s," if f.message_count
+                        else "")
+                notes.append(f"{f.path} is not finalised ({f.stop_reason}{cut}): only its "
+                             f"{len(f.good_units)} complete chunks{upto} are replayed")
+            for u in f.bad_units:
+                notes.append(f"{f.path}: chunk at offset {u.offset} is unreadable ({u.status}); "
+                             f"log time {(u.start_ns - t0) * 1e-9:.3f}.."
+                             f"{(u.end_ns - t0) * 1e-9:.3f} s is missing from the replay")
+            if f.orphans:
+                notes.append(f"{f.path}: {f.orphans} messages whose channel definition was "
+                             "lost are not replayed")
+        notes += [f"segment not read: {why}" for why in scan.unreadable]
         if notes and strict:
             raise LogError(notes[0] + " (--strict refuses damaged logs)")
         self.warnings += notes
+        with_messages = [f for f in scan.files if f.message_count]
+        for before, after in zip(with_messages, with_messages[1:]):
+            if after.start_ns > before.end_ns:
+                self.warnings.append(
+                    f"log time {(before.end_ns - t0) * 1e-9:.3f}..{(after.start_ns - t0) * 1e-9:.3f} s "
+                    f"is not in the log: {before.path.name} ends and {after.path.name} begins "
+                    "there (the recorder was restarted)")
 
     def _topics(self) -> list[ReplayTopic]:
         scan = self.scan
@@ -231,15 +274,24 @@ class ReplaySource:
         for t in self.topics:
             chosen = not sel.topics or any(topic_matches(p, t.topic) for p in sel.topics)
             named = t.topic in sel.topics and not _has_wildcard(t.topic)
+            if (chosen and sel.hold_back_actuators and is_actuator_topic(t.topic)
+                    and not named):
+                chosen = False
+                t.held_back = HELD_ACTUATOR
+                held_back.append(f"{t.topic} (actuator or command topic: name it exactly "
+                                 "in --topics)")
             if chosen and is_system_topic(t.topic) and not (sel.include_system or named):
                 chosen = False
+                t.held_back = HELD_SYSTEM
                 held_back.append(f"{t.topic} (--include-system)")
             if (chosen and is_derived_topic(t.topic, t.schema)
                     and not (sel.include_derived or named)):
                 chosen = False
+                t.held_back = HELD_DERIVED
                 held_back.append(f"{t.topic} (--include-derived)")
             if chosen and any(topic_matches(p, t.topic) for p in sel.exclude):
                 chosen = False
+                t.excluded = True
             t.selected = chosen
         if not any(t.selected for t in self.topics):
             extra = (f"; left out by default: {', '.join(held_back)}" if held_back else "")
@@ -290,6 +342,35 @@ class ReplaySource:
                                    else self.start_ns + round(sel.duration_s * 1e9))
 
     # -- reading ------------------------------------------------------------------------------
+    @property
+    def held_back(self) -> list[ReplayTopic]:
+        """Topics the patterns chose but the defaults leave out (each with its reason)."""
+        return [t for t in self.topics if t.held_back]
+
+    def summary(self) -> list[str]:
+        """What is replayed and what is not, and why: one line per kind, for the terminal."""
+        lines = []
+        if self.replayed:
+            lines.append("replayed: " + ", ".join(f"{t.topic} ({t.messages})"
+                                                  for t in self.replayed))
+        reasons: dict[str, list[str]] = {}
+        for t in self.held_back:
+            reasons.setdefault(t.held_back, []).append(t.topic)
+        for why in (HELD_ACTUATOR, HELD_SYSTEM, HELD_DERIVED):
+            if why in reasons:
+                lines.append(f"held back ({why}): " + ", ".join(reasons[why]))
+        skipped = [t for t in self.topics if t.selected and t.skipped]
+        if skipped:
+            lines.append("skipped: " + ", ".join(f"{t.topic} ({t.skipped})" for t in skipped))
+        excluded = [t.topic for t in self.topics if t.excluded]
+        if excluded:
+            lines.append("excluded (--exclude): " + ", ".join(excluded))
+        others = [t.topic for t in self.topics
+                  if not (t.selected or t.held_back or t.excluded)]
+        if others:
+            lines.append(f"not chosen by --topics: {len(others)} topics")
+        return lines
+
     @property
     def replayed(self) -> list[ReplayTopic]:
         """The selected topics that will be published."""
@@ -400,11 +481,81 @@ class Replayer:
 
 # -- the bus side -------------------------------------------------------------------------------
 
+def find_live_arm_driver(session: zenoh.Session, window_s: float = ARM_DRIVER_PROBE_S
+                         ) -> str | None:
+    """What shows an arm driver alive on the bus, or None after ``window_s`` of looking.
+
+    An arm driver (topics.ARM_DRIVER_PROCESSES: the simulated stand) is alive when its
+    liveliness token ``ss/alive/NAME`` is declared, its heartbeat ``ss/heartbeat/NAME``
+    arrives, or anyone publishes ``ss/arm/state``. Returns as soon as one is seen; only
+    subscribes (publishes nothing).
+    """
+    if not 0 < window_s <= 10:
+        raise ValueError(f"window_s must be in (0, 10] s, got {window_s}")
+    import zenoh  # noqa: PLC0415
+
+    from swingstrike.msgs import Heartbeat  # noqa: PLC0415
+
+    seen: list[str] = []
+    found = threading.Event()
+
+    def saw(what: str) -> None:
+        seen.append(what)
+        found.set()
+
+    def on_alive(sample: zenoh.Sample) -> None:
+        name = str(sample.key_expr).rsplit("/", 1)[-1]
+        if sample.kind == zenoh.SampleKind.PUT and name in keys.ARM_DRIVER_PROCESSES:
+            saw(f"liveliness token {sample.key_expr}")
+
+    def on_heartbeat(sample: zenoh.Sample) -> None:
+        try:
+            hb = Heartbeat.FromString(sample.payload.to_bytes())
+            saw(f"heartbeat of {hb.process or sample.key_expr} (pid {hb.pid})")
+        except DecodeError:
+            saw(f"heartbeat on {sample.key_expr}")
+
+    def on_arm_state(sample: zenoh.Sample) -> None:
+        saw(f"live samples on {sample.key_expr}")
+
+    subs = [session.liveliness().declare_subscriber(keys.ALIVE.format(process="*"), on_alive,
+                                                    history=True),
+            session.declare_subscriber(keys.ARM_STATE, on_arm_state)]
+    subs += [session.declare_subscriber(keys.HEARTBEAT.format(process=name), on_heartbeat)
+             for name in keys.ARM_DRIVER_PROCESSES]
+    try:
+        found.wait(window_s)
+    finally:
+        for sub in subs:
+            try:
+                sub.undeclare()
+            except Exception:  # noqa: BLE001 - looking must not fail the replay
+                pass
+    return seen[0] if seen else None
+
+
+def arm_driver_guard(actuator_topics: list[str], hub: str,
+                     window_s: float = ARM_DRIVER_PROBE_S) -> Callable[[zenoh.Session], None]:
+    """A BusOutput guard that raises ReplayError when an arm driver is alive on the bus."""
+    def guard(session: zenoh.Session) -> None:
+        what = find_live_arm_driver(session, window_s)
+        if what is not None:
+            raise ReplayError(f"refusing to replay {', '.join(actuator_topics)}: a live arm "
+                              f"driver is on the bus at {hub} ({what}); nothing was published. "
+                              "Stop the stand's arm driver first, or leave these topics out")
+    return guard
+
+
 class BusOutput:
-    """A zenoh session of its own that republishes each topic with its schema encoding and data time."""
+    """A zenoh session of its own that republishes each topic with its schema encoding and data time.
+
+    ``guard(session)``, when given, runs on the open session before any publisher is declared;
+    it raises ReplayError to refuse (the session is then closed, nothing was published).
+    """
 
     def __init__(self, bus: BusConfig, topics: Iterable[ReplayTopic], *, hub_listen: bool = False,
-                 connect_timeout_s: float = 2.0, shm: bool = False, linger_s: float = 1.0) -> None:
+                 connect_timeout_s: float = 2.0, shm: bool = False, linger_s: float = 1.0,
+                 guard: Callable[[zenoh.Session], None] | None = None) -> None:
         import json  # noqa: PLC0415
 
         import zenoh  # noqa: PLC0415
@@ -424,6 +575,12 @@ class BusOutput:
                                   "is a stand running there? Drop --hub-listen to join it") from None
             raise ReplayError(f"no hub listening on {bus.hub}: start the stand (swingstrike run) "
                               "or pass --hub-listen to be the hub") from None
+        if guard is not None:
+            try:
+                guard(self.session)
+            except BaseException:
+                self.session.close()
+                raise
         self.linger_s = linger_s
         self.warnings: list[str] = []
         self.publishers: dict[tuple[str, str], TypedPublisher] = {}
@@ -543,10 +700,14 @@ def run_replay(opts: ReplayOptions, console: Console, err: Console) -> int:
     if opts.wait_s < 0:
         raise ReplayError(f"--wait must be >= 0, got {opts.wait_s:g}")
     bus = _bus_config(opts)
-    source = ReplaySource(opts.log, opts.selection, strict=opts.strict)
+    # into a possibly running stand: never the actuator topics unless named one by one
+    selection = replace(opts.selection, hold_back_actuators=True)
+    source = ReplaySource(opts.log, selection, strict=opts.strict)
     for w in source.warnings:
         err.print(f"[yellow]warning:[/] {w}", highlight=False, soft_wrap=True)
-    out = BusOutput(bus, source.replayed, hub_listen=opts.hub_listen, shm=opts.shm)
+    actuators = [t.topic for t in source.replayed if is_actuator_topic(t.topic)]
+    guard = arm_driver_guard(actuators, bus.hub) if actuators else None
+    out = BusOutput(bus, source.replayed, hub_listen=opts.hub_listen, shm=opts.shm, guard=guard)
     for w in out.warnings:
         err.print(f"[yellow]warning:[/] {w}", highlight=False, soft_wrap=True)
     topics = [t for t in source.replayed if (t.topic, t.schema) in out.publishers]
@@ -563,6 +724,13 @@ def run_replay(opts: ReplayOptions, console: Console, err: Console) -> int:
                           f"{', looping' if opts.loop else ''}, "
                           f"{'listening as the hub on' if opts.hub_listen else 'via the hub'} "
                           f"{bus.hub}", highlight=False)
+            for line in source.summary():
+                console.print(f"  {line}", highlight=False, markup=False, soft_wrap=True)
+        elif any(t.held_back == HELD_ACTUATOR for t in source.topics):
+            console.print("held back (" + HELD_ACTUATOR + "): "
+                          + ", ".join(t.topic for t in source.topics
+                                      if t.held_back == HELD_ACTUATOR), highlight=False,
+                          markup=False, soft_wrap=True)
         try:
             matched = out.wait_for_subscribers(opts.wait_s, stop=lambda: replayer.stopping)
             if matched == 0 and not replayer.stopping:

@@ -32,7 +32,9 @@ def test_tracker_follows_the_simulated_balls_with_estimator_windows(tmp_path: Pa
                                                                     stand_factory) -> None:
     launch, _ = launch_file(tmp_path, template=REPO / "launch.toml",
                             replace={'operation = "free"': 'operation = "calibration"'})
-    stand = stand_factory(launch, duration=12, args=("--only", "recorder", "sim_stand", "grabber",
+    # 16 s: the five processes take ~8 s to start on a loaded 2-core machine (imports, the
+    # compiled kernels), and the checks below need ~8 s of tracked fields
+    stand = stand_factory(launch, duration=16, args=("--only", "recorder", "sim_stand", "grabber",
                                                      "tracker", "estimator", "scene"))
     assert stand.wait(120) == 0, stand.output
     log = read_log(tmp_path / "logs")
