@@ -3,7 +3,6 @@ back unless named exactly, and refused while an arm driver is alive on the bus."
 
 from __future__ import annotations
 
-import json
 import subprocess
 import sys
 import threading
