@@ -16,13 +16,14 @@ pytestmark = pytest.mark.integration
 
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """An 8 s run of the live vision loop (no strikes), recorded."""
+    """A 16 s run of the live vision loop (no strikes), recorded: the processes take up to
+    ~8 s to start on a loaded 2-core machine, and the tests need 100 estimates."""
     from conftest import Stand
 
     tmp = tmp_path_factory.mktemp("rec")
     launch, _ = launch_file(tmp, template=REPO / "launch.toml",
                             replace={'operation = "free"': 'operation = "calibration"'})
-    stand = Stand(launch, tmp / "logs", duration=12.0, args=("--only", "recorder", "sim_stand",
+    stand = Stand(launch, tmp / "logs", duration=16.0, args=("--only", "recorder", "sim_stand",
                                                             "grabber", "tracker", "estimator"))
     assert stand.wait(90) == 0, stand.output
     (log,) = sorted((tmp / "logs").glob("*.mcap"))
@@ -43,10 +44,10 @@ def test_replacing_the_estimator_reproduces_its_recorded_outputs(recorded: Path,
 def test_replaying_twice_gives_identical_outputs(recorded: Path, tmp_path: Path) -> None:
     logs = []
     for name in ("one", "two"):
-        # at half speed: the tracker places each field's windows with the model of two
-        # fields ago, which the live estimator must have published by then (80 ms at x0.5
-        # instead of 40 ms; a loaded machine broke the 40 ms once in a full test run)
-        run_replace(recorded, ["tracker", "estimator"], REPO / "launch.toml", 0.5, 1e-9,
+        # at a quarter speed: the tracker places each field's windows with the model of two
+        # fields ago, which the live estimator must have published by then (160 ms at x0.25
+        # instead of 40 ms; a loaded machine broke the 80 ms of x0.5 in a full test run)
+        run_replace(recorded, ["tracker", "estimator"], REPO / "launch.toml", 0.25, 1e-9,
                     Console(width=200), keep_dir=tmp_path / name)
         logs.append(sorted((tmp_path / name).glob("run-*.mcap"))[-1])
     result = compare_logs(logs[0], logs[1], ["ss/tracker/observations", "ss/estimator/motion",
