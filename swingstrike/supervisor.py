@@ -2,9 +2,11 @@
 
 Each child runs ``python -m MODULE --launch FILE --name NAME --run-dir DIR --run-id ID`` in
 its own process group (Ctrl-C reaches only the supervisor, which forwards it), with its
-output prefixed by its name. Before it starts any, the supervisor checks every child's
-params (launch.toml's plus the command line's overrides) against its module's declaration
-(swingstrike.runtime.params), so a bad one refuses the whole run. The supervisor's zenoh
+output prefixed by its name. At the run's start every child is started at once behind a
+start gate: it imports its module and checks its params (launch.toml's plus the command
+line's overrides) against its module's declaration (swingstrike.runtime.params), reports,
+and waits; only when all are checked are they let go, in launch order, so a bad param
+refuses the whole run before any process opens the bus. The supervisor's zenoh
 session is the hub the children connect to; it reads their heartbeats for the live status
 table. Stopping is SIGINT, then SIGTERM, then SIGKILL, each after the process's
 ``stop_timeout_s``.
@@ -40,9 +42,13 @@ from swingstrike.msgs import Heartbeat
 from swingstrike.runtime import topics
 from swingstrike.runtime.bus import MalformedMessage, decode, open_session
 from swingstrike.runtime.config import LaunchConfig, ProcessConfig
-from swingstrike.runtime.params import check_processes_apart, overrides_in
+from swingstrike.runtime.params import ParamsError
+from swingstrike.runtime.process import START_GATE_ENV
 
 _CLK_TCK = os.sysconf("SC_CLK_TCK")
+#: How long the start gate waits for every process to import its module and check its
+#: params (s): minutes on a loaded machine, with cold caches.
+GATE_TIMEOUT_S = 300.0
 _PR_SET_PDEATHSIG = 1
 _COLOURS = ("cyan", "green", "magenta", "yellow", "blue", "bright_red", "bright_cyan",
             "bright_green", "bright_magenta")
@@ -215,33 +221,130 @@ class Supervisor:
                 "--name", cfg.name, "--run-dir", str(self.log_dir), "--run-id", self.run_id,
                 *self._process_args(cfg)]
 
-    def check_params(self) -> None:
-        """Check every process's params as it will get them (launch.toml's, then the
-        ``--param`` overrides of its command line) against its module's declaration.
+    def _start_gated(self) -> None:
+        """Start every child behind its start gate, wait until each has checked its params,
+        then let them go in launch order (a ``wait_ready`` one is let go and waited for
+        before the next); see :func:`swingstrike.runtime.process.pass_start_gate`.
 
-        Raises ParamsError (one line: process, key, what is allowed) at the first bad one.
-        The declarations are read in a short-lived Python process that imports the process
-        modules (a few seconds), so the supervisor itself stays small.
+        The children import their modules (seconds of CPU each) at once, so the run starts
+        in about the time of the slowest rather than of all of them in turn, and none opens
+        the bus before all are checked. Raises ParamsError (one line: process, key, what is
+        allowed) if any refuses, or one ends or says nothing within ``GATE_TIMEOUT_S``; the
+        children, still behind their gates, are then stopped.
         """
-        check_processes_apart(
-            (c.cfg.name, c.cfg.module,
-             {**c.cfg.params, **overrides_in(self._process_args(c.cfg))})
-            for c in self.children)
+        gates: dict[str, tuple[int, int]] = {}
+        t0 = time.monotonic()
+        try:
+            for child in self.children:
+                status_r, status_w = os.pipe()
+                go_r, go_w = os.pipe()
+                try:
+                    self._start(child, gate=(status_w, go_r))
+                finally:
+                    os.close(status_w)
+                    os.close(go_r)
+                gates[child.cfg.name] = (status_r, go_w)
+            words = self._read_gates({n: g[0] for n, g in gates.items()})
+            refused = next((words[c.cfg.name] for c in self.children
+                            if words[c.cfg.name] != "ok"), None)
+            if refused is not None:
+                raise ParamsError(refused.removeprefix("refused "))
+            self.say(f"params of {len(self.children)} processes checked in "
+                     f"{time.monotonic() - t0:.1f} s (imports included)", "dim")
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+            for child in self.children:
+                _, go_w = gates.pop(child.cfg.name)
+                try:
+                    os.write(go_w, b"go\n")
+                except OSError:
+                    pass                # it ended meanwhile: the main loop sees the exit
+                finally:
+                    os.close(go_w)
+                child.started_at = self.clock()
+                self._say_started(child)
+                if child.cfg.wait_ready:
+                    self._wait_ready(child)
+                if self._signal is not None:
+                    break
+        finally:
+            for status_r, go_w in gates.values():   # not let go: they end unstarted
+                for fd in (status_r, go_w):
+                    try:
+                        os.close(fd)
+                    except OSError:
+                        pass
 
-    def _start(self, child: Child) -> None:
+    def _read_gates(self, status_fds: dict[str, int]) -> dict[str, str]:
+        """Each child's one word from its start gate: ``ok``, ``refused REASON``, or why
+        it said nothing (it ended first, or the timeout passed, or the run was stopped)."""
+        import selectors
+
+        words: dict[str, str] = {}
+        buffers = {name: b"" for name in status_fds}
+        with selectors.DefaultSelector() as sel:
+            for name, fd in status_fds.items():
+                sel.register(fd, selectors.EVENT_READ, name)
+            deadline = time.monotonic() + GATE_TIMEOUT_S
+            while len(words) < len(status_fds):
+                if self._signal is not None:
+                    raise ParamsError(f"{self._signal} received while the processes started")
+                if time.monotonic() > deadline:
+                    slow = ", ".join(n for n in status_fds if n not in words)
+                    raise ParamsError(f"{slow}: no params check within {GATE_TIMEOUT_S:g} s")
+                for key, _ in sel.select(timeout=0.1):
+                    name = key.data
+                    chunk = os.read(key.fd, 4096)
+                    buffers[name] += chunk
+                    if chunk and b"\n" not in buffers[name]:
+                        continue
+                    sel.unregister(key.fd)
+                    line = buffers[name].split(b"\n", 1)[0].decode("utf-8", "replace")
+                    words[name] = line or self._ended_before_gate(self._by_name[name])
+        return words
+
+    def _ended_before_gate(self, child: Child) -> str:
+        """Why a child closed its status pipe without a word (its module failed to import)."""
+        try:
+            code = child.popen.wait(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            code = None
+        time.sleep(0.05)             # its last lines reach the pump
+        last = next((ln for ln in reversed(child.lines) if ln.strip()), "no output")
+        return (f"refused {child.cfg.name}: it ended (status {code}) before checking its "
+                f"params: {last}")
+
+    def _wait_ready(self, child: Child) -> None:
+        deadline = time.monotonic() + child.cfg.ready_timeout_s
+        while (not child.ready and child.alive and time.monotonic() < deadline
+               and self._signal is None):
+            time.sleep(0.02)
+        if not child.ready:
+            self.say(f"{child.cfg.name} not ready after {child.cfg.ready_timeout_s:.0f} s; "
+                     "going on", "yellow")
+
+    def _start(self, child: Child, gate: tuple[int, int] | None = None) -> None:
+        """Start ``child``; with ``gate`` (its status pipe's write end, its go pipe's read
+        end) it stops at its start gate (see :meth:`_start_gated`)."""
         env = dict(os.environ, PYTHONUNBUFFERED="1")
+        env.pop(START_GATE_ENV, None)
+        if gate is not None:
+            env[START_GATE_ENV] = f"{gate[0]},{gate[1]}"
         child.ready = False
         child.heartbeat = None
         child.popen = subprocess.Popen(self._command(child.cfg), stdout=subprocess.PIPE,
                                        stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                        env=env, start_new_session=True,
-                                       preexec_fn=_die_with_parent)
+                                       pass_fds=gate or (), preexec_fn=_die_with_parent)
         child.state = "running"
         child.started_at = self.clock()
         child.exit_code = None
         child._cpu_prev = None
         threading.Thread(target=self._pump, args=(child, child.popen.stdout), daemon=True,
                          name=f"pump-{child.cfg.name}").start()
+        if gate is None:            # a gated one is "started" when let go
+            self._say_started(child)
+
+    def _say_started(self, child: Child) -> None:
         self.say(f"started {child.cfg.name} (pid {child.pid})"
                  + (f", restart {child.restarts}" if child.restarts else ""), "dim")
 
@@ -368,9 +471,10 @@ class Supervisor:
 
     # -- main loop --------------------------------------------------------------------------
     def run(self) -> int:
-        """Start everything, supervise until stopped, return 0 only for a clean run."""
-        self.check_params()            # raises ParamsError before anything starts
-        self.log_dir.mkdir(parents=True, exist_ok=True)
+        """Start everything, supervise until stopped, return 0 only for a clean run.
+
+        Raises ParamsError, with every process stopped before it opened the bus, if one
+        refuses its params at the start gate."""
         self._open_bus()
         # The handler only records the signal: it runs in the main thread, possibly while
         # that thread holds the print lock, so it must not print (or take any lock).
@@ -379,23 +483,19 @@ class Supervisor:
         t0 = self.clock()
         last_status = 0.0
         last_print = self.clock()
+        refused = False
         try:
             if self.live:
                 self._live = Live(self.table(), console=self.console, refresh_per_second=2,
                                   transient=False, redirect_stdout=False)
                 self._live.start()
-            for child in self.children:
-                if self._stop_reason is not None or self._signal is not None:
-                    break
-                self._start(child)
-                if child.cfg.wait_ready:
-                    deadline = time.monotonic() + child.cfg.ready_timeout_s
-                    while (not child.ready and child.alive and time.monotonic() < deadline
-                           and self._signal is None):
-                        time.sleep(0.02)
-                    if not child.ready:
-                        self.say(f"{child.cfg.name} not ready after "
-                                 f"{child.cfg.ready_timeout_s:.0f} s; going on", "yellow")
+            try:
+                self._start_gated()
+            except ParamsError:
+                self._stop_reason = "a process refused to start"
+                self._stop_all()
+                refused = True
+                raise
             while self._stop_reason is None or self._signal is not None:
                 now = self.clock()
                 if self._signal is not None:
@@ -428,9 +528,10 @@ class Supervisor:
             for s, h in previous.items():
                 signal.signal(s, h)
             if self._live is not None:
-                self._live.update(self.table())
+                if not refused:
+                    self._live.update(self.table())
                 self._live.stop()
-            else:
+            elif not refused:
                 with self._print_lock:
                     self.console.print(self.table())
             for sub in self._subs:

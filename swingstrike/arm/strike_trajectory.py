@@ -9,7 +9,6 @@ from enum import Enum
 import numpy as np
 import ruckig
 from numpy.typing import ArrayLike
-from scipy.interpolate import CubicSpline
 
 from swingstrike.arm.puma560 import (
     N_JOINTS,
@@ -20,6 +19,7 @@ from swingstrike.arm.puma560 import (
     Puma560,
     angle_between,
 )
+from swingstrike.arm.spline import NotAKnotSpline
 
 _OK_RESULTS = (ruckig.Result.Working, ruckig.Result.Finished)
 
@@ -193,7 +193,7 @@ class StrikePath:
         self.s_m = s_m
         self.q_samples = q
         self.length_m = float(s_m[-1])
-        self._spline = CubicSpline(s_m, q, axis=0)
+        self._spline = NotAKnotSpline(s_m, q)
 
     def q(self, s: float | FloatArray, nu: int = 0) -> FloatArray:
         """d^nu q / ds^nu at s (rad/m^nu)."""

@@ -1,29 +1,15 @@
-"""Strike planning (paper sections 5 and 6): strike times, aiming, racket pose, time budget."""
+"""Strike planning (paper sections 5 and 6): strike times, aiming, racket pose, time budget.
 
-from swingstrike.planning.geometry import BallGeometry, ImpactConfig, StandGeometry
-from swingstrike.planning.planner import (
-    ExpectedErrors,
-    ModelRef,
-    Plan,
-    PlannerConfig,
-    Refusal,
-    RefusalReason,
-    StrikePlanner,
-)
-from swingstrike.planning.strike_time import Root, StrikeTimeConfig, TauTable
+The names below are imported on first use (swingstrike.lazy).
+"""
 
-__all__ = [
-    "BallGeometry",
-    "ExpectedErrors",
-    "ImpactConfig",
-    "ModelRef",
-    "Plan",
-    "PlannerConfig",
-    "Refusal",
-    "RefusalReason",
-    "Root",
-    "StandGeometry",
-    "StrikePlanner",
-    "StrikeTimeConfig",
-    "TauTable",
-]
+from swingstrike.lazy import lazy_exports
+
+__getattr__, __dir__ = lazy_exports(__name__, {
+    "geometry": ["BallGeometry", "ImpactConfig", "StandGeometry"],
+    "planner": ["ExpectedErrors", "ModelRef", "Plan", "PlannerConfig", "Refusal",
+                "RefusalReason", "StrikePlanner"],
+    "strike_time": ["Root", "StrikeTimeConfig", "TauTable"],
+})
+
+__all__ = sorted(__dir__())

@@ -9,7 +9,6 @@ from dataclasses import dataclass, field
 from enum import Enum
 
 import numpy as np
-from scipy.optimize import brentq
 
 from swingstrike.arm.puma560 import N_JOINTS, IkFailure, IkFailureReason, Puma560
 from swingstrike.arm.strike_trajectory import StrikeTrajectoryConfig
@@ -49,6 +48,7 @@ from swingstrike.planning.strike_time import (
     target_roots,
 )
 from swingstrike.planning.kinematics import StrokeKinematics
+from swingstrike.planning.roots import bracketed_root
 from swingstrike.planning.timing import ArmTiming, RunUp, reach_radius_m
 
 NORMAL_MODES = ("line", "compensate")
@@ -759,7 +759,7 @@ class StrikePlanner:
         v2' = v2 + (1 + e)/2 ((v1 - v2) . l) l_h (l the 3-D line of centres,
         :func:`ball_after_ball`); w2 is the velocity of the same speed that takes ball 2 on
         its pendulum to the target's surface (:func:`_shoot_at_speed`). phi is bracketed
-        within +-0.6 rad of the paper's direction and refined by brentq; the paper's m
+        within +-0.6 rad of the paper's direction and refined by Brent's method; the paper's m
         when there is no solution.
         """
         b1, b2 = self.stand.balls
@@ -815,7 +815,8 @@ class StrikePlanner:
             a, b = vals[i], vals[i + 1]
             if math.isfinite(a) and math.isfinite(b) and a * b <= 0.0:
                 try:
-                    r = float(brentq(mismatch, float(phis[i]), float(phis[i + 1]), xtol=1e-5))
+                    r = float(bracketed_root(mismatch, float(phis[i]), float(phis[i + 1]),
+                                              xtol=1e-5))
                 except ValueError:
                     continue
                 if best is None or abs(r - phi0) < abs(best - phi0):

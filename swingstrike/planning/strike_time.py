@@ -7,7 +7,6 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 from swingstrike.estimation.model import (
     MotionModel,
@@ -17,6 +16,7 @@ from swingstrike.estimation.model import (
     positions,
     state_at,
 )
+from swingstrike.planning.roots import bracketed_root
 
 OPERATIONS = ("target", "ball", "combo")
 
@@ -75,9 +75,9 @@ class StrikeTimeConfig:
     """Root finding settings.
 
     ``grid_dt_s``: sampling step of the residuals (<< pi/w ~ 1.5 s; 10 ms finds roots more
-    than 10 ms apart). ``xtol_s``: brentq tolerance. ``max_sine_residual``: a root of a
-    collinearity equation is accepted when |sin| of the angle between the two directions
-    is below it there. ``min_deflection_m``: at a root of (5.1) the bat ball must be at
+    than 10 ms apart). ``xtol_s``: the root refinement's tolerance (s).
+    ``max_sine_residual``: a root of a collinearity equation is accepted when |sin| of the
+    angle between the two directions is below it there. ``min_deflection_m``: at a root of (5.1) the bat ball must be at
     least this far from its rest point (the cross-multiplied form vanishes trivially at
     the rest point, where (5.1)'s left side has no direction). ``refine_window``: a
     nonlinear model's analytic root is refined within +- this fraction of pi/w.
@@ -151,7 +151,7 @@ def bracket_roots(f_grid: GridFn, f_scalar: ScalarFn, t_lo: float, t_hi: float, 
     """Roots of f in [t_lo, t_hi], in increasing time, found robustly.
 
     Sample f on a grid of step <= dt (vectorised), bracket every sign change, refine each
-    with brentq (lazily: a caller that stops early pays only for the roots it used).
+    by Brent's method (lazily: a caller that stops early pays only for the roots it used).
     A bracket whose refined point has |f| above both end values is a pole (a ratio whose
     denominator crosses zero changes sign without a root) and is rejected; brackets with
     non-finite samples are skipped.
@@ -174,7 +174,7 @@ def bracket_roots(f_grid: GridFn, f_scalar: ScalarFn, t_lo: float, t_hi: float, 
             root = float(t[i])
         else:
             yj = float(y[i + 1])
-            root = float(brentq(f_scalar, float(t[i]), float(t[i + 1]), xtol=xtol))
+            root = float(bracketed_root(f_scalar, float(t[i]), float(t[i + 1]), xtol=xtol))
             fr = abs(f_scalar(root))
             if fr > min(abs(yi), abs(yj)) and fr > 1e-12:
                 continue   # a pole, not a root
@@ -232,8 +232,9 @@ def target_roots(model: MotionModel, target_xy: tuple[float, float], t_lo: float
     b = c2 u_x + c4 u_y, unit u) are used (the ball momentarily at rest).
 
     Nonlinear model: the analytic roots of the equivalent linear motion are refined with
-    brentq on the model's own evaluation within +- ``refine_window`` pi/w (precession and
-    the amplitude-dependent period move them); a root that cannot be bracketed is dropped.
+    Brent's method on the model's own evaluation within +- ``refine_window`` pi/w
+    (precession and the amplitude-dependent period move them); a root that cannot be
+    bracketed is dropped.
     """
     ux, uy = target_xy[0] - model.rest_x_m, target_xy[1] - model.rest_y_m
     norm = math.hypot(ux, uy)
@@ -388,8 +389,8 @@ def ball_roots(bat: MotionModel, other: MotionModel, t_lo: float, t_hi: float,
     the bat ball (0) lies on the line through its own rest point and the target ball's
     position at t + tau. Physically: struck along that line, the bat ball stays on it, since
     the (linearised) restoring force is central. Solved cross-multiplied (no poles) on a grid,
-    each sign change refined by brentq; a root is kept only where the bat ball is at least
-    ``min_deflection_m`` from its rest point and |sin(angle)| < ``max_sine_residual`` (else
+    each sign change refined by Brent's method; a root is kept only where the bat ball is at
+    least ``min_deflection_m`` from its rest point and |sin(angle)| < ``max_sine_residual`` (else
     it is the spurious zero of the cross product at the rest point). tau: the paper's
     procedure (:func:`_with_tau`). Group: :func:`velocity_group`.
     """
@@ -538,7 +539,7 @@ def combo_roots(bat: MotionModel, other: MotionModel, target_xy: tuple[float, fl
     (5.2): [x_b - x_c + dx(t + tau)] / [y_b - y_c + dy(t + tau)]
          = [x_b0 - x_c + dx0(t)] / [y_b0 - y_c + dy0(t)]:
     target, ball 1 at t and ball 2 at t + tau collinear. Solved cross-multiplied on a grid
-    with brentq, at tau = 0, then tau from the table by d(t_s) and re-solved (as for 5.1);
+    by Brent's method, at tau = 0, then tau from the table by d(t_s), re-solved (as for 5.1);
     kept where |sin(angle)| < ``max_sine_residual``. Group: :func:`combo_group`.
     """
     def for_tau(tau: float) -> tuple[GridFn, ScalarFn]:

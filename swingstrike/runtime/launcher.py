@@ -29,18 +29,16 @@ def main() -> int:
         return 0
     for s, h in previous.items():
         signal.signal(s, h)
+    from swingstrike.runtime.params import ParamsError, declared_params
+    from swingstrike.runtime.process import process_main, refuse_start
+
     setup = getattr(module, "setup", None)
     if setup is None:
-        print(f"{sys.argv[1]} has no setup(node, params)", file=sys.stderr)
-        return 2
-    from swingstrike.runtime.params import ParamsError, declared_params
-    from swingstrike.runtime.process import process_main
-
+        return refuse_start(f"{sys.argv[1]} has no setup(node, params)")
     try:
-        params = declared_params(module)   # the same declaration the supervisor checked
+        params = declared_params(module)
     except ParamsError as exc:
-        print(f"ERROR   {exc}", file=sys.stderr)
-        return 2
+        return refuse_start(str(exc))
     return process_main(setup, sys.argv[2:], params=params,
                         evaluation=bool(getattr(module, "EVALUATION", False)))
 

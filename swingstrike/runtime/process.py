@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import os
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -13,6 +14,46 @@ from swingstrike.runtime.node import Node
 from swingstrike.runtime.params import ParamSpec, declared_params, parse_assignment
 
 Setup = Callable[[Node, dict[str, Any]], Any]
+
+#: Set by the supervisor at a run's start: ``"STATUS_FD,GO_FD"``, the two pipe ends of the
+#: process's start gate (see :func:`pass_start_gate`).
+START_GATE_ENV = "SWINGSTRIKE_START_GATE"
+
+
+def pass_start_gate(refusal: str | None) -> bool:
+    """The start gate of a run: report this process's params check to the supervisor, then
+    wait for its word. True: go on (open the bus, set up); False: end now, unstarted.
+
+    At a run's start the supervisor starts every process at once, each behind a gate: it
+    imports its module (the slow part, seconds of CPU each, so in parallel) and checks its
+    params, then writes ``ok`` or ``refused <one-line reason>`` to its status pipe and
+    blocks on its go pipe. Only when every process has reported ``ok`` does the supervisor
+    write ``go`` to each, in launch order; otherwise it closes them and refuses the run
+    with the first reason, and no process has opened the bus. A process started without
+    the gate (a restart, or by hand) goes straight on.
+    """
+    spec = os.environ.pop(START_GATE_ENV, None)    # not inherited by anything it starts
+    if spec is None:
+        return refusal is None
+    status_fd, go_fd = (int(fd) for fd in spec.split(","))
+    try:
+        with os.fdopen(status_fd, "w") as status:
+            status.write(("ok" if refusal is None else f"refused {refusal}") + "\n")
+        with os.fdopen(go_fd, "r") as go:
+            word = go.readline().strip()
+    except (OSError, KeyboardInterrupt):   # the supervisor gave up the start, or stopped it
+        return False
+    return refusal is None and word == "go"
+
+
+def refuse_start(reason: str) -> int:
+    """A process that cannot start (its params, its module): one line, exit status 2. At a
+    run's start the line goes to the supervisor through the gate, which refuses the run."""
+    if START_GATE_ENV in os.environ:
+        pass_start_gate(reason)
+    else:
+        print(f"ERROR   {reason}", file=sys.stderr)
+    return 2
 
 
 def process_main(setup: Setup, argv: Sequence[str] | None = None, *,
@@ -56,8 +97,9 @@ def process_main(setup: Setup, argv: Sequence[str] | None = None, *,
             params = declared_params(module)
         checked = params.check(values, process=settings.name)
     except LaunchError as exc:
-        print(f"ERROR   {exc}", file=sys.stderr)
-        return 2
+        return refuse_start(str(exc))
+    if not pass_start_gate(None):
+        return 0
     node = Node(settings, launch.bus, run_dir=args.run_dir, run_id=args.run_id,
                 evaluation=evaluation)
     node.launch = launch  # type: ignore[attr-defined]

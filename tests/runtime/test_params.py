@@ -2,21 +2,27 @@
 
 from __future__ import annotations
 
+import io
 import math
+import socket
 import subprocess
 import sys
+import threading
+import time
 from pathlib import Path
 
 import pytest
+from rich.console import Console
 
 from swingstrike.runtime import process as process_mod
 from swingstrike.runtime.config import BusConfig, LaunchError, ProcessConfig, load_launch
 from swingstrike.runtime.node import Node
-from swingstrike.runtime.params import (Param, ParamsError, ParamSpec, check_processes_apart,
-                                        dataclass_table, declared_params, markdown,
-                                        overrides_in, parse_assignment, process_modules)
+from swingstrike.runtime.params import (Param, ParamsError, ParamSpec, dataclass_table,
+                                        declared_params, markdown, parse_assignment,
+                                        process_modules)
+from swingstrike.supervisor import Supervisor
 
-from conftest import FAKE_LAUNCH, REPO, free_port
+from conftest import FAKE_LAUNCH, REPO, client, free_port, launch_file
 
 SPEC = ParamSpec(
     "probe",
@@ -136,8 +142,6 @@ def test_assignments_parse_as_json_else_as_a_plain_string() -> None:
     assert parse_assignment("x=NaN")[1] != parse_assignment("x=NaN")[1]   # a float NaN
     with pytest.raises(ParamsError, match="expected KEY=VALUE"):
         parse_assignment("rate_hz")
-    assert overrides_in(["--flag", "--param", "a=1", "--param=b=x", "--param", "a=2"]) == \
-        {"a": 2, "b": "x"}
 
 
 # -- every process module -------------------------------------------------------------------
@@ -177,20 +181,24 @@ def test_launch_toml_params_keep_todays_values() -> None:
     assert (rec["flush_period_s"], rec["chunk_bytes"], rec["zstd_level"]) == (0.5, 4 << 20, 1)
 
 
+def overrides_in(*items: str) -> dict:
+    return dict(parse_assignment(item) for item in items)
+
+
 def test_the_overrides_swingstrike_run_passes_are_accepted() -> None:
     """--op target --trials 2 --seed 5 --summary F, and replay --replace's --set values."""
-    experiment = overrides_in(["--param", 'operation="target"', "--param", "trials=2",
-                               "--param", "seed=5", "--param", 'summary="/tmp/s.json"'])
+    experiment = overrides_in('operation="target"', "trials=2", "seed=5",
+                              'summary="/tmp/s.json"')
     got = declared_params("swingstrike.procs.experiment").check(experiment)
     assert (got["operation"], got["trials"], got["seed"], got["summary"]) == \
         ("target", 2, 5, "/tmp/s.json")
     assert declared_params("swingstrike.procs.sim_stand").check(
-        overrides_in(["--param", 'operation="target"', "--param", "field_rate_hz=1000"])
+        overrides_in('operation="target"', "field_rate_hz=1000")
     )["field_rate_hz"] == 1000.0
     assert declared_params("swingstrike.procs.tracker").check(
-        overrides_in(["--param", 'frames="all"']))["frames"] == "all"
+        overrides_in('frames="all"'))["frames"] == "all"
     assert declared_params("swingstrike.procs.planner").check(
-        overrides_in(["--param", 'clock="data"']))["clock"] == "data"
+        overrides_in('clock="data"'))["clock"] == "data"
 
 
 def test_docs_params_md_is_current(modules: list[str]) -> None:
@@ -249,16 +257,72 @@ def test_process_main_hands_setup_the_checked_params(monkeypatch) -> None:
                    "crash_after_s": None}
 
 
-def test_the_supervisors_checker_runs_apart_with_the_same_one_line_errors() -> None:
-    check_processes_apart([("publisher", "swingstrike.procs.fake_publisher", {"rate_hz": 5}),
-                           ("consumer", "swingstrike.procs.fake_consumer", {})])
-    for entry, why in ((("publisher", "swingstrike.procs.fake_publisher", {"rate_hz": -1}),
-                        "publisher: bad param rate_hz = -1: must be a finite number > 0"),
-                       (("x", "swingstrike.procs.no_such_process", {}),
-                        "cannot import process module swingstrike.procs.no_such_process")):
-        with pytest.raises(ParamsError) as info:
-            check_processes_apart([entry])
-        assert str(info.value).startswith(why) and "\n" not in str(info.value)
+# -- the start gate: a run is refused before any process opens the bus ---------------------
+def _run_supervisor(tmp_path: Path, extra: str = "", set_args: dict | None = None):
+    """A real Supervisor.run() of the fake stand for 2 s, watched by a zenoh session of the
+    test on its hub; (exit status or the ParamsError, its output, the liveliness tokens the
+    session saw, the supervisor)."""
+    path, hub = launch_file(tmp_path, extra=extra)
+    out = io.StringIO()
+    sup = Supervisor(load_launch(path), log_dir=tmp_path / "logs", run_id="r", duration_s=2.0,
+                     console=Console(file=out, width=200), live=False, extra_args=set_args)
+    seen: list[str] = []
+    done = threading.Event()
+    host, port = hub.removeprefix("tcp/").rsplit(":", 1)
+
+    def watch() -> None:                 # joins the hub once the supervisor listens on it
+        while not done.is_set():
+            try:
+                socket.create_connection((host, int(port)), timeout=0.2).close()
+                break
+            except OSError:
+                done.wait(0.02)
+        with client(hub) as session:
+            session.liveliness().declare_subscriber(
+                "ss/alive/*", lambda s: seen.append(str(s.key_expr)), history=True)
+            done.wait()
+
+    watcher = threading.Thread(target=watch, daemon=True)
+    watcher.start()
+    try:
+        result: int | ParamsError = sup.run()
+    except ParamsError as exc:
+        result = exc
+    time.sleep(0.3)
+    done.set()
+    watcher.join(10.0)
+    assert not any(c.alive for c in sup.children), "a child outlived the run"
+    return result, out.getvalue(), seen, sup
+
+
+def test_one_bad_override_refuses_the_run_before_any_process_opens_the_bus(tmp_path) -> None:
+    result, out, seen, sup = _run_supervisor(
+        tmp_path, set_args={"publisher": ["--param", "rate_hz=0"],
+                            "consumer": ["--param", "work_us=5"]})
+    assert isinstance(result, ParamsError), out
+    assert str(result).startswith("publisher: bad param rate_hz = 0: must be a finite number > 0")
+    assert "\n" not in str(result)
+    assert seen == []                                      # no liveliness token, not one
+    assert not (tmp_path / "logs").exists()                # nothing recorded
+    assert all(c.pid is not None for c in sup.children)    # every one was started (gated)
+
+
+def test_good_overrides_pass_the_gate_and_the_run_starts(tmp_path: Path) -> None:
+    result, out, seen, _ = _run_supervisor(
+        tmp_path, set_args={"publisher": ["--param", "shm=False"],
+                            "consumer": ["--param", "work_us=5"]})
+    assert result == 0, out
+    assert "params of 3 processes checked in" in out
+    assert {"ss/alive/recorder", "ss/alive/publisher", "ss/alive/consumer"} <= set(seen)
+
+
+def test_a_process_module_that_cannot_start_refuses_the_run(tmp_path: Path) -> None:
+    result, out, seen, _ = _run_supervisor(tmp_path, extra=(
+        '[process.broken]\nmodule = "swingstrike.procs.no_such_process"\n'))
+    assert isinstance(result, ParamsError), out
+    assert str(result).startswith("broken: it ended (status 1) before checking its params")
+    assert "No module named 'swingstrike.procs.no_such_process'" in str(result)
+    assert seen == []
 
 
 def test_the_supervisor_itself_imports_no_process_module(tmp_path: Path) -> None:
@@ -268,7 +332,6 @@ def test_the_supervisor_itself_imports_no_process_module(tmp_path: Path) -> None
         "from swingstrike.runtime.config import load_launch\n"
         "from swingstrike.supervisor import Supervisor\n"
         f"sup = Supervisor(load_launch({str(FAKE_LAUNCH)!r}), log_dir=Path('logs'), run_id='r')\n"
-        "sup.check_params()\n"
         "heavy = sorted(m for m in sys.modules if m.startswith('swingstrike.procs.')\n"
         "               or m in ('cv2', 'numba', 'pinocchio', 'scipy'))\n"
         "print(heavy)\n")

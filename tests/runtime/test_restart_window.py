@@ -12,7 +12,6 @@ import pytest
 from rich.console import Console
 
 from swingstrike.runtime.config import load_launch
-from swingstrike.runtime.params import ParamsError
 from swingstrike.supervisor import RestartBudget, Supervisor
 
 from conftest import FAKE_LAUNCH
@@ -121,12 +120,3 @@ def test_never_restart_and_clean_exits_are_unchanged(tmp_path: Path) -> None:
     sup, clock, _ = _supervisor(tmp_path, 'restart = "never"\nrequired = false')
     assert _crash_and_restart(sup, "consumer", clock, run_s=1.0) == "failed"
     assert sup._stop_reason is None                           # not required
-
-
-def test_supervisor_checks_params_with_the_command_line_overrides(tmp_path: Path) -> None:
-    sup, _, _ = _supervisor(tmp_path, "")
-    sup.extra_args = {"publisher": ["--param", "shm=False"], "consumer": ["--param", "work_us=5"]}
-    sup.check_params()
-    sup.extra_args = {"publisher": ["--param", "rate_hz=0"]}
-    with pytest.raises(ParamsError, match="publisher: bad param rate_hz = 0"):
-        sup.check_params()

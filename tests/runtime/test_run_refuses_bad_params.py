@@ -1,7 +1,7 @@
-"""`swingstrike run` refuses bad params with one line and exit status 2, starting nothing.
+"""`swingstrike run` refuses bad params in one line, exit status 2, before any process opens the bus.
 
-Each case is a refusal: the supervisor checks every process's params before it opens the
-bus or starts any process, so these runs end in seconds without a stand.
+Each case is a refusal: every process checks its params at its start gate, before any opens the
+bus, so these runs end in seconds without a stand.
 """
 
 from __future__ import annotations
