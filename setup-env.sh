@@ -11,8 +11,10 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
     "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -c "$here/requirements.lock" -e "$here[dev]"
     # compile once now, so the first start of each process does not pay for it
     "$venv/bin/python" -m compileall -q "$here/swingstrike" > /dev/null || true
-    # compile the numba kernels (tracker, simulated arm) into their cache (~10 s), so no process pays for it
+    # compile the numba kernels (tracker, simulated arm and camera) into their cache (~15 s), so no
+    # process pays for it
     "$venv/bin/python" -c "from swingstrike.vision.kernels import warm_up; warm_up()"
     "$venv/bin/python" -c "from swingstrike.arm.kernels import warm_up; warm_up()"
+    "$venv/bin/python" -c "from swingstrike.sim.render_kernels import warm_up; warm_up()"
     echo "$want" > "$stamp"
 fi

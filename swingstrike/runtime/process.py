@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import gc
 import os
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -36,14 +37,21 @@ def pass_start_gate(refusal: str | None) -> bool:
     if spec is None:
         return refusal is None
     status_fd, go_fd = (int(fd) for fd in spec.split(","))
+    # Until the word comes, a stop is the supervisor's to decide: it closes the go pipe
+    # (and stops a process that then lingers with SIGTERM). A SIGINT here, while this
+    # process may already be ending, would only print a traceback.
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         with os.fdopen(status_fd, "w") as status:
             status.write(("ok" if refusal is None else f"refused {refusal}") + "\n")
         with os.fdopen(go_fd, "r") as go:
             word = go.readline().strip()
-    except (OSError, KeyboardInterrupt):   # the supervisor gave up the start, or stopped it
+    except OSError:                     # the supervisor gave up the start
         return False
-    return refusal is None and word == "go"
+    if refusal is not None or word != "go":
+        return False                    # ending unstarted: SIGINT stays ignored
+    signal.signal(signal.SIGINT, previous)
+    return True
 
 
 def refuse_start(reason: str) -> int:

@@ -10,6 +10,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from swingstrike.sim import render_kernels
 from swingstrike.vision.coords import image_plane_mm, pixel_of_image_plane
 
 # Mean of mu = sqrt(1 - (d/rho)^2) over a disc of radius rho: the shading term is
@@ -145,8 +146,14 @@ class Camera:
     each field is drawn from the ``rng`` passed to :meth:`render`.
     """
 
-    def __init__(self, config: CameraConfig | None = None, seed: int = 0) -> None:
+    def __init__(self, config: CameraConfig | None = None, seed: int = 0, *,
+                 compiled: bool = True) -> None:
         self.config = cfg = config or CameraConfig()
+        # balls and strings composited by the numba kernels (swingstrike.sim.render_kernels)
+        # or by the numpy reference they match to the bit
+        self.compiled = compiled
+        if compiled:
+            render_kernels.warm_up()
         self.width_px = cfg.width_px
         self.height_px = cfg.height_px
         self.focal_px = cfg.focal_length_mm / cfg.pixel_pitch_mm
@@ -356,8 +363,21 @@ class Camera:
         r1 = min(math.ceil(max(map(float.__add__, vl, rl)) + pad), self.height_px)
         if c0 >= c1 or r0 >= r1:
             return                                 # wholly outside the field
+        if self.compiled:
+            render_kernels.draw_ball_kernel(
+                frame, self._gain, self._col_centres, self._row_centres,
+                us.astype(np.float32), vs.astype(np.float32), rs.astype(np.float32),
+                r0, r1, c0, c1, self._row_footprint, np.float32(cfg.ball_shading_grey),
+                np.float32(cfg.ball_grey - cfg.ball_shading_grey * _MEAN_MU))
+            return
+        self._draw_ball_reference(frame, us, vs, rs, r0, r1, c0, c1)
+
+    def _draw_ball_reference(self, frame: np.ndarray, us: np.ndarray, vs: np.ndarray,
+                             rs: np.ndarray, r0: int, r1: int, c0: int, c1: int) -> None:
+        """The numpy form of the ball's compositing over the box [r0, r1) x [c0, c1)."""
+        cfg = self.config
         f32 = np.float32
-        n = uv.shape[0]
+        n = us.shape[0]
         rho = rs.astype(f32)[:, None, None]
         dx = self._col_centres[c0:c1][None, None, :] - us.astype(f32)[:, None, None]
         dy = self._row_centres[r0:r1][None, :, None] - vs.astype(f32)[:, None, None]
@@ -466,6 +486,23 @@ class Camera:
         slices, or broadcast index arrays of a band along the line): the line from (ac, ar)
         along the unit (ex, ey) for ``seg_len`` px, ``wa`` px wide at its start and ``wq``
         at its end."""
+        if self.compiled:
+            if isinstance(rows, slice):
+                rows = np.arange(rows.start, rows.stop)[:, None]
+                cols = np.arange(cols.start, cols.stop)
+            rows, cols = (np.ascontiguousarray(a) for a in np.broadcast_arrays(rows, cols))
+            f32 = np.float32
+            render_kernels.composite_string_kernel(
+                frame, self._gain, self._col_centres, self._row_centres, rows, cols, f32(ac),
+                f32(ar), f32(ex), f32(ey), f32(seg_len), f32(wa), f32(wq),
+                f32(self.config.string_grey))
+            return
+        self._composite_string_reference(frame, rows, cols, ac, ar, ex, ey, seg_len, wa, wq)
+
+    def _composite_string_reference(self, frame: np.ndarray, rows: Any, cols: Any, ac: float,
+                                    ar: float, ex: float, ey: float, seg_len: float,
+                                    wa: float, wq: float) -> None:
+        """The numpy form of :meth:`_composite_string`."""
         f32 = np.float32
         if isinstance(rows, slice):
             px = self._col_centres[cols][None, :] - f32(ac)

@@ -132,15 +132,20 @@ def bench_tracker(n_fields: int = 250, seed: int = 0,
         counts = [r.pixels_read for r in results if all(b.mode == mode for b in r.balls)]
         return int(np.median(counts)) if counts else 0
 
-    render_ns = []
+    # the camera's render, compiled compositing and its numpy reference in turn, field by
+    # field (the same fields, so the two medians compare on one machine state)
+    reference = Camera(CameraConfig(), seed=seed, compiled=False)
+    render_ns: list[int] = []
+    reference_ns: list[int] = []
     rng = np.random.default_rng(seed)
-    for k in range(100):
+    for k in range(200):
         t = k * camera.field_period_s
         times = camera.exposure_times(t, rng)
         centres = np.stack([centres_at(orbits, s) for s in times])
-        t0 = time.perf_counter_ns()
-        camera.render(centres, rng)
-        render_ns.append(time.perf_counter_ns() - t0)
+        for cam, out in ((camera, render_ns), (reference, reference_ns)):
+            t0 = time.perf_counter_ns()
+            cam.render(centres, rng)
+            out.append(time.perf_counter_ns() - t0)
 
     accuracy = {}
     for sigma in noise_levels:
@@ -180,6 +185,7 @@ def bench_tracker(n_fields: int = 250, seed: int = 0,
         "accuracy_paper_exact_sigma_2": _accuracy(paper_res, frames),
         "accuracy_own_predictor_sigma_2": _accuracy(own_res, frames),
         "camera_render_us": _stats_us(render_ns),
+        "camera_render_numpy_reference_us": _stats_us(reference_ns),
     }
 
 

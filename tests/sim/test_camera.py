@@ -306,3 +306,69 @@ def test_string_band_matches_the_whole_box_bit_for_bit() -> None:
         assert np.array_equal(band, box)
         drawn += not np.array_equal(box, cam._background_f)
     assert drawn > 50           # the strings were in view: the comparison compared something
+
+
+# ---- the compiled compositing (swingstrike.sim.render_kernels) ---------------------------
+@pytest.mark.parametrize("interlace", [False, True], ids=["progressive", "interlaced"])
+def test_compiled_balls_and_strings_match_numpy_to_the_bit(interlace: bool) -> None:
+    """The float field before noise and rounding, composited by the numba kernels and by
+    the numpy reference, over random blurred balls (partly outside the field, one behind
+    the other) and strings from random pivots."""
+    from swingstrike.procs.sim_stand import camera_config
+    from swingstrike.sim.config import load_stand_config
+
+    stand = load_stand_config(None)
+    config = replace(camera_config(None), interlace=interlace)
+    compiled, reference = Camera(config, seed=4), Camera(config, seed=4, compiled=False)
+    rng = np.random.default_rng(17 + interlace)
+    pivots = np.array([stand.pivot_m(i) for i in range(2)])
+    changed = 0
+    for _ in range(150):
+        n_sub = int(rng.integers(1, 10))
+        centres = pivots + np.array([0.0, 0.0, -2.2]) + rng.normal(0.0, 0.3, (2, 3)) * [1, 1, 0.1]
+        centres = centres[None] + np.cumsum(rng.normal(0.0, 0.004, (n_sub, 2, 3)), axis=0)
+        pc = compiled.camera_coordinates(centres.reshape(-1, 3))
+        uv, rad = compiled._image_of(pc)
+        uv, rad = uv.reshape(n_sub, 2, 2), rad.reshape(n_sub, 2)
+        pivot = pivots[int(rng.integers(2))] + rng.normal(0.0, 0.3, 3)
+        frames = []
+        for cam in (compiled, reference):
+            frame = cam._background_f.copy()
+            for b in range(2):
+                cam._draw_ball(frame, uv[:, b], rad[:, b])
+            cam._draw_string(frame, centres[n_sub // 2, 0].copy(), pivot.copy())
+            cam._draw_string(frame, centres[n_sub // 2, 1].copy(), pivot.copy(), band=False)
+            frames.append(frame)
+        assert np.array_equal(frames[0], frames[1])
+        changed += not np.array_equal(frames[0], compiled._background_f)
+    assert changed > 100        # balls and strings were in view: something was compared
+    sample = np.stack([pivots + [0.0, 0.0, -2.2]] * 5)
+    assert np.array_equal(compiled.render(sample, np.random.default_rng(1), pivots),
+                          reference.render(sample, np.random.default_rng(1), pivots))
+
+
+def test_a_deliberate_change_in_the_ball_kernel_is_seen() -> None:
+    """The comparison above is sharp: a ball darker by one part in 10^6 differs."""
+    from swingstrike.procs.sim_stand import camera_config
+    from swingstrike.sim import render_kernels
+
+    cam = Camera(camera_config(None), seed=4)
+    uv = np.array([[175.3, 120.8], [176.1, 121.0]])
+    rad = np.array([9.7, 9.7])
+    ref = cam._background_f.copy()
+    cam._draw_ball_reference(ref, uv[:, 0], uv[:, 1], rad, 100, 140, 155, 195)
+    out = cam._background_f.copy()
+    cfg = cam.config
+    render_kernels.draw_ball_kernel(
+        out, cam._gain, cam._col_centres, cam._row_centres, uv[:, 0].astype(np.float32),
+        uv[:, 1].astype(np.float32), rad.astype(np.float32), 100, 140, 155, 195,
+        cam._row_footprint, np.float32(cfg.ball_shading_grey),
+        np.float32(cfg.ball_grey - cfg.ball_shading_grey * (2.0 / 3.0)))
+    assert np.array_equal(out, ref)
+    out = cam._background_f.copy()
+    render_kernels.draw_ball_kernel(
+        out, cam._gain, cam._col_centres, cam._row_centres, uv[:, 0].astype(np.float32),
+        uv[:, 1].astype(np.float32), rad.astype(np.float32), 100, 140, 155, 195,
+        cam._row_footprint, np.float32(cfg.ball_shading_grey * (1 + 1e-6)),
+        np.float32(cfg.ball_grey - cfg.ball_shading_grey * (2.0 / 3.0)))
+    assert not np.array_equal(out, ref)
