@@ -103,7 +103,7 @@ class Node:
 
     def __init__(self, settings: ProcessConfig, bus: BusConfig, *, run_dir: str = ".",
                  run_id: str = "run", install_signal_handlers: bool = True,
-                 evaluation: bool = False) -> None:
+                 evaluation: bool = False, alive: bool = True) -> None:
         self.name = settings.name
         self.settings = settings
         self.bus_config = bus
@@ -140,8 +140,9 @@ class Node:
             self._pending_warnings.append(warn)
 
         self.session = open_session(bus)
-        self._token = self.session.liveliness().declare_token(
-            topics.ALIVE.format(process=self.name))
+        self._token: Any = None
+        if alive:
+            self.declare_alive()
         self._hb_pub = self.publisher(topics.HEARTBEAT.format(process=self.name), Heartbeat,
                                       count=False)
         self._log_pub = self.publisher(topics.LOG.format(process=self.name), LogLine,
@@ -217,6 +218,15 @@ class Node:
         ``fn`` that raises is called again ``DEADLINE_RETRY_S`` later.
         """
         self._timers.append(_Timer(0.0, fn, time.monotonic() if first_s is None else first_s))
+
+    def declare_alive(self) -> None:
+        """Declare the liveliness token ss/alive/NAME: the process is ready (the supervisor
+        waits for it before starting a process that depends on this one). process_main
+        declares it once setup has wired the subscriptions; a Node made with alive=True
+        (the default) declares it at once."""
+        if self._token is None:
+            self._token = self.session.liveliness().declare_token(
+                topics.ALIVE.format(process=self.name))
 
     def wake(self) -> None:
         """Make the main loop run now (for work signalled from another thread)."""
@@ -404,7 +414,8 @@ class Node:
             except Exception:  # noqa: BLE001
                 pass
         try:
-            self._token.undeclare()
+            if self._token is not None:
+                self._token.undeclare()
         except Exception:  # noqa: BLE001
             pass
         self.session.close()

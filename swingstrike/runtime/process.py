@@ -109,7 +109,7 @@ def process_main(setup: Setup, argv: Sequence[str] | None = None, *,
     if not pass_start_gate(None):
         return 0
     node = Node(settings, launch.bus, run_dir=args.run_dir, run_id=args.run_id,
-                evaluation=evaluation)
+                evaluation=evaluation, alive=False)
     node.launch = launch  # type: ignore[attr-defined]
     worker = None
     try:
@@ -118,6 +118,7 @@ def process_main(setup: Setup, argv: Sequence[str] | None = None, *,
         except (LaunchError, ValueError, FileNotFoundError) as exc:
             node.log("error", f"cannot start: {exc}")
             return 2
+        node.declare_alive()   # ready: its subscriptions are in place
         # Everything built so far (modules, models, tables) lives as long as the process:
         # move it out of the collector's reach, so that a full collection in the loop scans
         # only what the loop made, a pause of microseconds, not the tens of ms it takes over
