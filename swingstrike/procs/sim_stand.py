@@ -27,6 +27,7 @@ import sys
 import time
 import tomllib
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import fields
 from pathlib import Path
 from typing import Any
@@ -242,16 +243,25 @@ class SimStand:
         """Ball centres (2, 3) m at ``t_s``, linearly interpolated between the recent
         physics steps that bracket it (1 ms apart near contacts, up to COARSE_STEPS ms in
         free swing: the chord of a 1 m/s swing over 5 ms is 1.4 um off the arc)."""
+        return np.reshape(self._interpolated(t_s), (2, 3))
+
+    def ball_centres_over(self, times_s: Sequence[float]) -> np.ndarray:
+        """:meth:`ball_centres_at` at each of ``times_s``: (n, 2, 3) m (one array built,
+        in plain floats until then: a field's exposure samples)."""
+        return np.reshape(np.array([self._interpolated(float(t)) for t in times_s]),
+                          (len(times_s), 2, 3))
+
+    def _interpolated(self, t_s: float) -> tuple[float, ...] | list[float]:
+        """Both balls' centres at ``t_s`` as 6 floats (m): see :meth:`ball_centres_at`."""
         times, pos = self.history_t, self.history_p
         k = bisect.bisect_right(times, t_s)
         if k == 0:
-            return np.reshape(pos[0], (2, 3))
+            return pos[0]
         if k == len(times):
-            return np.reshape(pos[-1], (2, 3))
+            return pos[-1]
         ta, tb = times[k - 1], times[k]
         w = min(max((t_s - ta) / (tb - ta), 0.0), 1.0) if tb > ta else 0.0
-        a, b = np.reshape(pos[k - 1], (2, 3)), np.reshape(pos[k], (2, 3))
-        return a + w * (b - a)
+        return [a + w * (b - a) for a, b in zip(pos[k - 1], pos[k])]
 
     def _steps_to_take(self, now: float) -> int:
         """How many ``dt`` steps the world may take at once: up to COARSE_STEPS while no
@@ -457,7 +467,7 @@ class SimStand:
             pivots = None
         else:
             times = self.camera.exposure_times(t_s, self.rng)
-            centres = np.stack([self.ball_centres_at(float(t)) for t in times])
+            centres = self.ball_centres_over(times)
             pivots = self.pivots if self.draw_strings else None
         img = self.camera.render(centres, self.rng, pivots)
         t_ns = int(round(t_s * 1e9))

@@ -464,39 +464,39 @@ class Camera:
         # same to the bit as compositing the box.
         run = 2 * int(math.ceil(pad / max(abs(ey), abs(ex)))) + 3
         if band and abs(ey) >= abs(ex) and run < c1 - c0:
-            rows = np.arange(r0, r1)
+            lines = np.arange(r0, r1)                 # a run of columns in each row
             centre = ac + (self._row_centres[r0:r1].astype(np.float64) - ar) * (ex / ey)
-            start = np.clip(np.floor(centre).astype(np.intp) - run // 2, c0, c1 - run)
-            cols = start[:, None] + np.arange(run)
-            self._composite_string(frame, rows[:, None], cols, ac, ar, ex, ey, seg_len, wa, wq)
+            starts = np.clip(np.floor(centre).astype(np.intp) - run // 2, c0, c1 - run)
+            along_rows = True
         elif band and abs(ex) > abs(ey) and run < r1 - r0:
-            cols = np.arange(c0, c1)
+            lines = np.arange(c0, c1)                 # a run of rows in each column
             centre = ar + (self._col_centres[c0:c1].astype(np.float64) - ac) * (ey / ex)
-            start = np.clip(np.floor(centre).astype(np.intp) - run // 2, r0, r1 - run)
-            rows = start[None, :] + np.arange(run)[:, None]
-            self._composite_string(frame, rows, cols[None, :], ac, ar, ex, ey, seg_len, wa, wq)
-        else:
-            self._composite_string(frame, slice(r0, r1), slice(c0, c1), ac, ar, ex, ey,
-                                   seg_len, wa, wq)
+            starts = np.clip(np.floor(centre).astype(np.intp) - run // 2, r0, r1 - run)
+            along_rows = False
+        else:                                         # the whole box, row by row
+            lines, starts = np.arange(r0, r1), np.full(r1 - r0, c0)
+            run, along_rows = c1 - c0, True
+        self._composite_string(frame, lines, starts, run, along_rows, ac, ar, ex, ey,
+                               seg_len, wa, wq)
 
-    def _composite_string(self, frame: np.ndarray, rows: Any, cols: Any, ac: float,
-                          ar: float, ex: float, ey: float, seg_len: float, wa: float,
-                          wq: float) -> None:
-        """Composite the string's coverage into the pixels ``frame[rows, cols]`` (a box of
-        slices, or broadcast index arrays of a band along the line): the line from (ac, ar)
-        along the unit (ex, ey) for ``seg_len`` px, ``wa`` px wide at its start and ``wq``
-        at its end."""
+    def _composite_string(self, frame: np.ndarray, lines: np.ndarray, starts: np.ndarray,
+                          run: int, along_rows: bool, ac: float, ar: float, ex: float,
+                          ey: float, seg_len: float, wa: float, wq: float) -> None:
+        """Composite the string's coverage into its pixels: ``run`` consecutive ones from
+        ``starts[i]`` in row ``lines[i]`` (``along_rows``) or in column ``lines[i]``. The line
+        runs from (ac, ar) along the unit (ex, ey) for ``seg_len`` px, ``wa`` px wide at its
+        start and ``wq`` at its end."""
         if self.compiled:
-            if isinstance(rows, slice):
-                rows = np.arange(rows.start, rows.stop)[:, None]
-                cols = np.arange(cols.start, cols.stop)
-            rows, cols = (np.ascontiguousarray(a) for a in np.broadcast_arrays(rows, cols))
             f32 = np.float32
             render_kernels.composite_string_kernel(
-                frame, self._gain, self._col_centres, self._row_centres, rows, cols, f32(ac),
-                f32(ar), f32(ex), f32(ey), f32(seg_len), f32(wa), f32(wq),
+                frame, self._gain, self._col_centres, self._row_centres, lines, starts, run,
+                along_rows, f32(ac), f32(ar), f32(ex), f32(ey), f32(seg_len), f32(wa), f32(wq),
                 f32(self.config.string_grey))
             return
+        if along_rows:
+            rows, cols = lines[:, None], starts[:, None] + np.arange(run)
+        else:
+            rows, cols = starts[None, :] + np.arange(run)[:, None], lines[None, :]
         self._composite_string_reference(frame, rows, cols, ac, ar, ex, ey, seg_len, wa, wq)
 
     def _composite_string_reference(self, frame: np.ndarray, rows: Any, cols: Any, ac: float,

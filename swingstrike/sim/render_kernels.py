@@ -70,20 +70,25 @@ def draw_ball_kernel(frame: np.ndarray, gain: np.ndarray, col_centres: np.ndarra
 
 @njit(cache=True, nogil=True)
 def composite_string_kernel(frame: np.ndarray, gain: np.ndarray, col_centres: np.ndarray,
-                            row_centres: np.ndarray, rows: np.ndarray, cols: np.ndarray,
-                            ac: np.float32, ar: np.float32, ex: np.float32, ey: np.float32,
-                            seg_len: np.float32, wa: np.float32, wq: np.float32,
-                            string_grey: np.float32) -> None:
-    """Composite a string's coverage into the pixels frame[rows[i, j], cols[i, j]] (index
-    arrays of one shape, each pixel once): the line from (ac, ar) along the unit (ex, ey)
-    for ``seg_len`` px, ``wa`` px wide at its start and ``wq`` at its end."""
+                            row_centres: np.ndarray, lines: np.ndarray, starts: np.ndarray,
+                            run: int, along_rows: bool, ac: np.float32, ar: np.float32,
+                            ex: np.float32, ey: np.float32, seg_len: np.float32,
+                            wa: np.float32, wq: np.float32, string_grey: np.float32) -> None:
+    """Composite a string's coverage into ``run`` consecutive pixels from ``starts[i]`` of
+    row ``lines[i]`` (``along_rows``) or of column ``lines[i]``, each pixel once: the line
+    from (ac, ar) along the unit (ex, ey) for ``seg_len`` px, ``wa`` px wide at its start
+    and ``wq`` at its end."""
     one = np.float32(1.0)
     zero = np.float32(0.0)
     half = np.float32(0.5)
-    for i in range(rows.shape[0]):
-        for j in range(rows.shape[1]):
-            r = rows[i, j]
-            c = cols[i, j]
+    for i in range(lines.shape[0]):
+        for j in range(run):
+            if along_rows:
+                r = lines[i]
+                c = starts[i] + j
+            else:
+                c = lines[i]
+                r = starts[i] + j
             px = col_centres[c] - ac
             py = row_centres[r] - ar
             t = (px * ex + py * ey) / seg_len
@@ -106,7 +111,8 @@ def warm_up() -> None:
     for footprint in (1.0, 0.5):
         draw_ball_kernel(f, f, centres, centres, s, s, s, 0, 4, 0, 4, footprint,
                          np.float32(1.0), np.float32(1.0))
-    idx = np.zeros((1, 1), dtype=np.intp)
+    idx = np.zeros(1, dtype=np.intp)
     one = np.float32(1.0)
-    composite_string_kernel(f, f, centres, centres, idx, idx, one, one, one, one, one, one,
-                            one, one)
+    for along_rows in (True, False):
+        composite_string_kernel(f, f, centres, centres, idx, idx, 1, along_rows, one, one, one,
+                                one, one, one, one, one)
