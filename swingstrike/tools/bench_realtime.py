@@ -134,7 +134,10 @@ def run_stand(launch: Path, log_dir: Path, *, seconds: float | None, warmup_s: f
                 if a is not None and (seconds is None or t <= seconds):
                     snap = cpu_seconds_by_process(proc.pid)
                     if len(snap) > 1:
-                        b, tb = snap, time.monotonic()
+                        # each process's latest reading: one that has already ended (a
+                        # campaign's stand stopping) keeps its last one
+                        b.update(snap)
+                        tb = time.monotonic()
                 if during is not None:
                     during(t)
                 if t > timeout_s:

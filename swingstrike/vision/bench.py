@@ -167,7 +167,7 @@ def bench_tracker(n_fields: int = 250, seed: int = 0,
                   "ball_diameter_px": round(camera.image_diameter_px(orbits[0].rest_m), 2),
                   "max_speed_m_s": round(max(o.max_speed_m_s() for o in orbits), 2),
                   "modes_with_prediction": modes},
-        # the budget figure (issue 10: <= 50 us): Tracker.process per field, both balls in
+        # the budget figure (<= 50 us): Tracker.process per field, both balls in
         # their predicted windows placed by an external (estimator-like) prediction
         "compute_per_field_with_prediction_us": {
             "p50": _stats_us(pred_ns)["median"], "p99": _stats_us(pred_ns)["p99"]},
