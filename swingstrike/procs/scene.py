@@ -18,9 +18,11 @@ panel, a 10 Hz scene makes a 1.5 m/s ball jump 15 cm per update):
   recomputed when the ball's newest model is ``1 / trajectory_rate_hz`` newer than the one
   drawn, or at once when the newest model puts the ball more than ``redraw_m`` from where
   the drawn one does now (a strike, a re-hang). Each update draws the cached curve from
-  the present on, so it starts at the ball whichever model it came from.
+  the present on, so it starts at the ball whichever model it came from. Integrating a
+  curve is most of the scene's CPU: at 2 Hz per ball (the default) the drawn curve is at
+  most 0.5 s old and within ``redraw_m`` of the newest prediction.
 
-params: rate_hz (25), horizon_s (3.0), trajectory_rate_hz (5), redraw_m (0.01), stand;
+params: rate_hz (25), horizon_s (3.0), trajectory_rate_hz (2), redraw_m (0.01), stand;
 declared with their ranges in ``PARAMS`` (docs/params.md).
 """
 
@@ -65,7 +67,7 @@ PARAMS = ParamSpec(
     "scene",
     Param("rate_hz", float, 25.0, "scene updates per second, Hz", gt=0.0, le=100.0),
     Param("horizon_s", float, 3.0, "predicted trajectories this far ahead, s", gt=0.0, le=30.0),
-    Param("trajectory_rate_hz", float, 5.0, "a trajectory is recomputed at most this often "
+    Param("trajectory_rate_hz", float, 2.0, "a trajectory is recomputed at most this often "
           "unless the ball moved away from it, Hz", gt=0.0, le=100.0),
     Param("redraw_m", float, 0.01, "recompute a trajectory at once when the newest model puts "
           "the ball this far from it, m", ge=0.0, le=1.0),

@@ -117,9 +117,10 @@ def test_prediction_is_cached_until_due_and_redrawn_when_the_model_jumps(scene) 
     node.handlers[topics.TRUTH](_truth(100.08, q))
     sc.publish()
     assert sc._drawn[0] is not first and sc._drawn[0].model.params[0] == 0.3
-    # and one a refresh period newer is drawn too
-    node.handlers[topics.MOTION](_estimate(100.3, 0.3))
-    node.handlers[topics.TRUTH](_truth(100.3, q))
+    # and one a refresh period (1 / trajectory_rate_hz) newer is drawn too
+    t_due = 100.08 + sc.trajectory_period_s + 0.02
+    node.handlers[topics.MOTION](_estimate(t_due, 0.3))
+    node.handlers[topics.TRUTH](_truth(t_due, q))
     before = sc._drawn[0]
     sc.publish()
     assert sc._drawn[0] is not before
