@@ -125,6 +125,7 @@ class ArmController:
         self._ref_changes = 0
         self._rest_key: tuple[int, int, str] | None = None
         self._rest = False
+        self._last_step_settled = True   # did the latest servo step settle the joints
         self.last_rejection = ""
 
     # ------------------------------------------------------------------ inputs
@@ -198,6 +199,7 @@ class ArmController:
         settled = self._kernel(self._q, self._dq, self._ddq, self._ref, tracking,
                                self.config.servo_omega_rad_s, h, self._q_min, self._q_max,
                                self._v_max, self._a_max)
+        self._last_step_settled = settled
         if settled:
             if tracking:
                 self._q = self._ref.copy()
@@ -222,14 +224,17 @@ class ArmController:
         self._dq = np.minimum(np.maximum(dq_new, -self._v_max), self._v_max)
         self._ddq = a
         if self._mode == "tracking":
-            settled = (np.all(np.abs(self._ref - self._q) < 1e-10)
-                       and np.all(np.abs(self._dq) < 1e-9))
+            settled = bool(np.all(np.abs(self._ref - self._q) < 1e-10)
+                           and np.all(np.abs(self._dq) < 1e-9))
             if settled:
                 self._q = self._ref.copy()
                 self._dq = np.zeros(N_JOINTS)
                 self._ddq = np.zeros(N_JOINTS)
-        elif np.all(np.abs(self._dq) < 1e-12):
-            self._dq = np.zeros(N_JOINTS)
+        else:
+            settled = bool(np.all(np.abs(self._dq) < 1e-12))
+            if settled:
+                self._dq = np.zeros(N_JOINTS)
+        self._last_step_settled = settled
 
     def _take_effective(self) -> None:
         while self._pending and self._pending[0][0] <= self._t:
@@ -247,9 +252,15 @@ class ArmController:
         # moved, the reference changed or the mode did, so it is kept until one of them does.
         key = (self._servo_steps, self._ref_changes, self._mode)
         if key != self._rest_key:
+            only_stepped = (self._rest_key is not None and key[1:] == self._rest_key[1:])
             self._rest_key = key
-            self._rest = (not (self._dq.any() or self._ddq.any())
-                          and (self._mode != "tracking" or not (self._ref != self._q).any()))
+            if only_stepped and not self._last_step_settled:
+                # a servo step that did not settle leaves a joint moving (|dq| above the
+                # settling bound) or off its reference: not at rest, no need to look
+                self._rest = False
+            else:
+                self._rest = (not (self._dq.any() or self._ddq.any())
+                              and (self._mode != "tracking" or not (self._ref != self._q).any()))
         return self._rest
 
     def step(self, t_to_s: float) -> ArmState:
@@ -293,6 +304,11 @@ class ArmController:
         self._take_effective()
 
     # ------------------------------------------------------------------ outputs
+    def joint_lists(self) -> tuple[list[float], list[float], list[float]]:
+        """(q, dq, ddq) now as plain float lists (rad, rad/s, rad/s^2): :attr:`state`'s
+        joints without building arrays (for the 100 Hz arm state)."""
+        return self._q.tolist(), self._dq.tolist(), self._ddq.tolist()
+
     @property
     def state(self) -> ArmState:
         """The current state (copies)."""
@@ -305,6 +321,17 @@ class ArmController:
     def t_s(self) -> float:
         """Current simulation time (s)."""
         return self._t
+
+    @property
+    def mode(self) -> str:
+        """"tracking", "watchdog" (braking: no setpoint for the watchdog timeout) or the
+        mode before the first setpoint (as :attr:`state`'s ``mode``)."""
+        return self._mode
+
+    @property
+    def setpoints_rejected(self) -> int:
+        """Setpoints refused so far (as :attr:`state`'s ``setpoints_rejected``)."""
+        return self._rejected
 
     def racket_state(self) -> RacketState:
         """Racket pose and twist in the stand frame from the current joint state."""

@@ -447,12 +447,11 @@ class SimStand:
         if self.world.t_s >= self.next_arm_s - 1e-9:
             due = self.world.t_s
             self.next_arm_s += self.arm_period_s
-            st = self.controller.state
-            msg = ArmState(t_ns=int(round(st.t_s * 1e9)), watchdog=st.watchdog, driver="sim",
-                           setpoints_rejected=st.setpoints_rejected)
-            msg.q.extend(map(float, st.q))
-            msg.dq.extend(map(float, st.dq))
-            msg.ddq.extend(map(float, st.ddq))
+            c = self.controller
+            q, dq, ddq = c.joint_lists()
+            msg = ArmState(t_ns=int(round(c.t_s * 1e9)), watchdog=c.mode == "watchdog",
+                           driver="sim", setpoints_rejected=c.setpoints_rejected, q=q, dq=dq,
+                           ddq=ddq)
             self.outbox.append((due, self.arm_pub, msg, msg.t_ns))
         if self.world.t_s >= self.next_truth_s - 1e-9:
             due = self.world.t_s

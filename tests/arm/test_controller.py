@@ -259,3 +259,26 @@ def test_compiled_servo_step_matches_the_numpy_reference_to_the_bit(seed: int,
         assert a.mode == b.mode == "watchdog"
         moved = fast.motion_count
     assert moved == ref.motion_count and moved > 100
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "numpy"])
+def test_the_at_rest_shortcut_agrees_with_looking_at_the_joints(compiled: bool) -> None:
+    """``_at_rest`` skips looking at the joints after a servo step that did not settle;
+    over moves, holds, identical hold setpoints, the watchdog's brake and a new move after
+    it, its answer must be what looking gives."""
+    cfg = ControllerConfig(command_latency_s=0.02, watchdog_timeout_s=0.05)
+    ctl = ArmController(cfg, Q0, ARM, compiled=compiled)
+    answers = {True: 0, False: 0}
+    t = 0.0
+    plan = [(Q0 + 0.05, 300), (Q0 + 0.05, 300), (None, 400), (Q0 - 0.03, 300)]
+    for target, steps in plan:
+        for k in range(steps):
+            t += 1e-3
+            if target is not None and k % 10 == 0:
+                assert ctl.command(t, target)
+            ctl.advance(t)
+            looked = (not (ctl._dq.any() or ctl._ddq.any())
+                      and (ctl._mode != "tracking" or not (ctl._ref != ctl._q).any()))
+            assert ctl._at_rest() == looked, (t, ctl._mode)
+            answers[looked] += 1
+    assert answers[True] > 50 and answers[False] > 50     # both answers were checked
