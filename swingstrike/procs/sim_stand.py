@@ -318,11 +318,16 @@ class SimStand:
             self.node.status = f"world behind real time ({lag_s * 1e3:.0f} ms)"
             if now - self.last_late_log_s >= 1.0:
                 self.last_late_log_s = now
-                self.node.log("error", f"the simulated world is {lag_s * 1e3:.1f} ms behind "
-                                       f"real time ({self.late_outputs} late outputs so far): "
-                                       f"a trial with an output more than "
-                                       f"{WORLD_VOID_S * 1e3:.0f} ms late is void; free a core "
-                                       "or lower the field rate")
+                if due_s < self.hung_at_s:   # the stand's processes are still starting
+                    self.node.log("warning", f"the simulated world is {lag_s * 1e3:.1f} ms "
+                                             "behind real time while the stand starts, before "
+                                             "the balls are hung")
+                else:
+                    self.node.log("error", f"the simulated world is {lag_s * 1e3:.1f} ms "
+                                           f"behind real time ({self.late_outputs} late outputs "
+                                           f"so far): a trial with an output more than "
+                                           f"{WORLD_VOID_S * 1e3:.0f} ms late is void; free a "
+                                           "core or lower the field rate")
 
     def tick(self) -> float:
         """Send what is due, advance the world to ``lookahead_s`` ahead of now (queueing

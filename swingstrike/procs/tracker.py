@@ -47,6 +47,12 @@ from swingstrike.wire import (
 
 PIXEL_PITCH_MM = 0.017
 
+#: How often the tracker asks the grabber for the background until it has it (s): the
+#: grabber answers at once ("not captured yet" while it collects its fields), so a short
+#: period costs a query per tick for the first second and brings the first tracked field
+#: up to 0.4 s sooner than a 0.5 s one.
+BACKGROUND_QUERY_PERIOD_S = 0.1
+
 PARAMS = ParamSpec(
     "tracker",
     Param("camera", str, "cam0", "camera name (topics ss/camera/NAME/...)"),
@@ -95,7 +101,7 @@ class TrackerProcess:
                        keep=keep, time_of=lambda f: f.header.exposure_ns)
         if self.use_estimator:
             node.subscribe(topics.MOTION, MotionEstimate, self.on_motion, keep="latest")
-        node.every(0.5, self._query_background)
+        node.every(BACKGROUND_QUERY_PERIOD_S, self._query_background)
         warm_up_kernels()        # load the compiled windows now, not at the first field
         node.status = "waiting for the background"
 
