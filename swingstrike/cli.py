@@ -216,7 +216,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", default=None, metavar="PROC.KEY=VALUE",
                      help="override one param of one process (VALUE as JSON, else a plain "
                      "string), e.g. --set sim_stand.operation=calibration; checked against "
-                     "the process's declared params (docs/params.md) before anything starts")
+                     "the process's declared params (docs/params.md) before any process "
+                     "opens the bus")
     run.add_argument("--only", nargs="+", default=None, metavar="PROC",
                      help="start only these processes of the launch file")
     run.add_argument("--no-live", action="store_true",
