@@ -70,6 +70,10 @@ def _cpu_ticks(pid: int) -> int | None:
         return None
 
 
+class _StartStopped(Exception):
+    """A stop signal came while the processes were behind their start gates."""
+
+
 class RestartBudget:
     """At most ``max_restarts`` restarts within any ``window_s`` seconds (a sliding window).
 
@@ -287,7 +291,7 @@ class Supervisor:
             deadline = time.monotonic() + GATE_TIMEOUT_S
             while len(words) < len(status_fds):
                 if self._signal is not None:
-                    raise ParamsError(f"{self._signal} received while the processes started")
+                    raise _StartStopped(self._signal)
                 if time.monotonic() > deadline:
                     slow = ", ".join(n for n in status_fds if n not in words)
                     raise ParamsError(f"{slow}: no params check within {GATE_TIMEOUT_S:g} s")
@@ -496,6 +500,10 @@ class Supervisor:
                 self._stop_all()
                 refused = True
                 raise
+            except _StartStopped as stopped:   # Ctrl-C while they import: a plain stop
+                self._request_stop(f"{stopped} received while the processes started")
+                self._stop_all()
+                return self.exit_status()
             while self._stop_reason is None or self._signal is not None:
                 now = self.clock()
                 if self._signal is not None:
