@@ -35,8 +35,8 @@ class NotAKnotSpline:
         flat = y.reshape(x.size, -1)
         self.x = x
         self._shape = y.shape[1:]
-        slopes = _knot_slopes(x, dx, flat)
         chord = np.diff(flat, axis=0) / dx[:, None]
+        slopes = _knot_slopes(x, dx, chord)
         t = (slopes[:-1] + slopes[1:] - 2.0 * chord) / dx[:, None]
         # c: (4, n - 1, m), highest power first (as scipy's PPoly.c)
         self.c = np.stack([t / dx[:, None], (chord - slopes[:-1]) / dx[:, None] - t,
@@ -59,10 +59,9 @@ class NotAKnotSpline:
         return 6.0 * c3 + 0.0 * h
 
 
-def _knot_slopes(x: np.ndarray, dx: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """The spline's first derivative at each knot, (n, m)."""
+def _knot_slopes(x: np.ndarray, dx: np.ndarray, chord: np.ndarray) -> np.ndarray:
+    """The spline's first derivative at each knot, (n, m), from the chords' slopes (n - 1, m)."""
     n = x.size
-    chord = np.diff(y, axis=0) / dx[:, None]
     if n == 2:                       # a straight line
         return np.vstack([chord, chord])
     if n == 3:                       # not-a-knot at both ends of one cubic: the parabola
@@ -73,7 +72,7 @@ def _knot_slopes(x: np.ndarray, dx: np.ndarray, y: np.ndarray) -> np.ndarray:
                        2.0 * chord[1]])
         return np.linalg.solve(a, b)
     a = np.zeros((n, n))
-    b = np.empty((n, y.shape[1]))
+    b = np.empty((n, chord.shape[1]))
     for i in range(1, n - 1):
         a[i, i - 1], a[i, i], a[i, i + 1] = dx[i], 2.0 * (dx[i - 1] + dx[i]), dx[i - 1]
         b[i] = 3.0 * (dx[i] * chord[i - 1] + dx[i - 1] * chord[i])

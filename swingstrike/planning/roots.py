@@ -15,9 +15,10 @@ scipy's brentq.
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
 
-DBL_EPS = 2.220446049250313e-16
+DBL_EPS = sys.float_info.epsilon
 
 
 class NoBracket(ValueError):

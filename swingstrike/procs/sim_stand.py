@@ -239,20 +239,16 @@ class SimStand:
         self.history_t.append(w.t_s)
         self.history_p.append(w.ball_position(0) + w.ball_position(1))
 
-    def ball_centres_at(self, t_s: float) -> np.ndarray:
-        """Ball centres (2, 3) m at ``t_s``, linearly interpolated between the recent
-        physics steps that bracket it (1 ms apart near contacts, up to COARSE_STEPS ms in
-        free swing: the chord of a 1 m/s swing over 5 ms is 1.4 um off the arc)."""
-        return np.reshape(self._interpolated(t_s), (2, 3))
-
     def ball_centres_over(self, times_s: Sequence[float]) -> np.ndarray:
-        """:meth:`ball_centres_at` at each of ``times_s``: (n, 2, 3) m (one array built,
-        in plain floats until then: a field's exposure samples)."""
+        """Ball centres (n, 2, 3) m at each of ``times_s`` (a field's exposure samples),
+        linearly interpolated between the recent physics steps that bracket each (1 ms
+        apart near contacts, up to COARSE_STEPS ms in free swing: the chord of a 1 m/s
+        swing over 5 ms is 1.4 um off the arc); in plain floats until the one array."""
         return np.reshape(np.array([self._interpolated(float(t)) for t in times_s]),
                           (len(times_s), 2, 3))
 
     def _interpolated(self, t_s: float) -> tuple[float, ...] | list[float]:
-        """Both balls' centres at ``t_s`` as 6 floats (m): see :meth:`ball_centres_at`."""
+        """Both balls' centres at ``t_s`` as 6 floats (m): see :meth:`ball_centres_over`."""
         times, pos = self.history_t, self.history_p
         k = bisect.bisect_right(times, t_s)
         if k == 0:
@@ -489,7 +485,7 @@ class SimStand:
         truth = self.world.truth()
         msg = SimTruth(t_ns=int(round(truth.t_s * 1e9)), trial=self.trial_no,
                        target_standing=truth.target.standing if truth.target else True)
-        msg.arm_q.extend(map(float, self.controller.state.q))
+        msg.arm_q.extend(self.controller.joint_lists()[0])
         r = self._racket
         if r is not None:
             msg.racket_position.x, msg.racket_position.y, msg.racket_position.z = map(float, r.centre_m)

@@ -88,8 +88,7 @@ def process_main(setup: Setup, argv: Sequence[str] | None = None, *,
         launch = load_launch(args.launch)
         settings = launch.process(args.name)
     except LaunchError as exc:
-        print(f"ERROR   {exc}", file=sys.stderr)
-        return 2
+        return refuse_start(str(exc))
     values = dict(settings.params)
     try:
         for item in args.param:
