@@ -10,7 +10,7 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
     python3 -m venv "$venv"
     "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -c "$here/requirements.lock" -e "$here[dev]"
     # compile once now, so the first start of each process does not pay for it
-    "$venv/bin/python" -m compileall -q "$here/swingstrike" > /dev/null || true
+    "$venv/bin/python" -m compileall -q "$here/swingstrike" "$here/procs" "$here/tools" > /dev/null || true
     # compile the numba kernels (tracker, simulated arm and camera) into their cache (~15 s), so no
     # process pays for it
     "$venv/bin/python" -c "from swingstrike.vision.kernels import warm_up; warm_up()"

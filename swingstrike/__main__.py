@@ -2,6 +2,6 @@
 
 import sys
 
-from swingstrike.cli import main
+from swingstrike.tools.cli import main
 
 sys.exit(main())

@@ -8,8 +8,8 @@ from pathlib import Path
 from typing import Any
 
 from swingstrike.estimation.pseudo import BallCalibration, CameraGeometry
+from swingstrike.resources import default_calibration
 
-DEFAULT_CALIBRATION = Path(__file__).resolve().parent / "data" / "calibration.toml"
 
 
 class CalibrationFileError(ValueError):
@@ -19,7 +19,7 @@ class CalibrationFileError(ValueError):
 def camera_geometry(path: str | Path | None = None, width_px: int = 350, height_px: int = 270,
                     pixel_pitch_mm: float = 0.017) -> CameraGeometry:
     """The image geometry with the optical axis position the calibration found."""
-    path = Path(path) if path else DEFAULT_CALIBRATION
+    path = Path(path) if path else default_calibration()
     try:
         cal = tomllib.loads(path.read_text()).get("calibration", {})
     except (FileNotFoundError, tomllib.TOMLDecodeError):
@@ -30,8 +30,9 @@ def camera_geometry(path: str | Path | None = None, width_px: int = 350, height_
 
 
 def load_calibration(path: str | Path | None = None) -> tuple[BallCalibration, ...]:
-    """One BallCalibration per ball from a calibration TOML (default: the packaged one)."""
-    path = Path(path) if path else DEFAULT_CALIBRATION
+    """One BallCalibration per ball from a calibration TOML (default: the user's own, from
+    the last ``swingstrike calibrate``, else the packaged one; see swingstrike.resources)."""
+    path = Path(path) if path else default_calibration()
     try:
         raw = tomllib.loads(path.read_text())
     except FileNotFoundError:

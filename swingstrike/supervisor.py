@@ -49,6 +49,9 @@ _CLK_TCK = os.sysconf("SC_CLK_TCK")
 #: How long the start gate waits for every process to import its module and check its
 #: params (s): minutes on a loaded machine, with cold caches.
 GATE_TIMEOUT_S = 300.0
+# --duration counts from when every process is up, or at the latest this long after the
+# start gates (s): a process that never comes up does not make a timed run endless
+UP_WAIT_S = 60.0
 _PR_SET_PDEATHSIG = 1
 _COLOURS = ("cyan", "green", "magenta", "yellow", "blue", "bright_red", "bright_cyan",
             "bright_green", "bright_magenta")
@@ -484,7 +487,6 @@ class Supervisor:
         # that thread holds the print lock, so it must not print (or take any lock).
         previous = {s: signal.signal(s, lambda signum, _f: setattr(
             self, "_signal", signal.Signals(signum).name)) for s in (signal.SIGINT, signal.SIGTERM)}
-        t0 = self.clock()
         last_status = 0.0
         last_print = self.clock()
         refused = False
@@ -504,12 +506,21 @@ class Supervisor:
                 self._request_stop(f"{stopped} received while the processes started")
                 self._stop_all()
                 return self.exit_status()
+            # the duration is of the stand running: it counts from when every process is
+            # up (on a first start after an install the compiled kernels are built first),
+            # or at the latest UP_WAIT_S after the start gates
+            t_gate, t0 = self.clock(), None
             while self._stop_reason is None or self._signal is not None:
                 now = self.clock()
                 if self._signal is not None:
                     self._request_stop(f"{self._signal} received")
                     break
-                if self.duration_s is not None and now - t0 >= self.duration_s:
+                if t0 is None and (now - t_gate >= UP_WAIT_S or all(
+                        c.ready or c.state in ("exited", "failed", "stopped")
+                        for c in self.children)):
+                    t0 = now
+                if (self.duration_s is not None and t0 is not None
+                        and now - t0 >= self.duration_s):
                     self._request_stop(f"duration {self.duration_s:g} s reached")
                     break
                 for child in self.children:

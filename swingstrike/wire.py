@@ -17,8 +17,15 @@ from google.protobuf.timestamp_pb2 import Timestamp
 from swingstrike.estimation.model import KINDS, MotionModel
 from swingstrike.msgs import BallObservations, ExperimentCommand, Frame
 from swingstrike.msgs import estimation_pb2 as est
+from swingstrike.msgs.planning_pb2 import Operation
 from swingstrike.msgs.vision_pb2 import TrackMode
 from swingstrike.vision.results import FieldResult, Window
+
+# The paper's three operations: their names (launch.toml, --op, the planner) and codes
+# (swingstrike.Operation on the bus).
+OPERATION_NAMES = {Operation.OPERATION_TARGET: "target", Operation.OPERATION_BALL: "ball",
+                   Operation.OPERATION_COMBO: "combo"}
+OPERATION_CODES = {name: code for code, name in OPERATION_NAMES.items()}
 
 KIND_TO_MSG = {"linear": est.MODEL_KIND_LINEAR, "nonlinear": est.MODEL_KIND_NONLINEAR}
 MSG_TO_KIND = {v: k for k, v in KIND_TO_MSG.items()}
@@ -91,7 +98,8 @@ def observations_msg(result: FieldResult, frame_seq: int, exposure_ns: int,
     """BallObservations from one FieldResult of the tracker."""
     msg = BallObservations(frame_seq=frame_seq, exposure_ns=exposure_ns,
                            processed_ns=processed_ns, pixels_read=result.pixels_read,
-                           compute_us=compute_us)
+                           compute_us=compute_us, width_px=result.width_px,
+                           height_px=result.height_px)
     for b in result.balls:
         o = msg.balls.add()
         o.ball = b.index

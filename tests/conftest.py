@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import atexit
 import os
 import re
+import shutil
 import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Iterator
@@ -17,6 +20,14 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 FAKE_LAUNCH = REPO / "tests" / "launch" / "fake.toml"
+
+# Every process a test starts (through a supervisor or by hand) finds the test fakes
+# (python -m fakes.NAME), and reads and writes a per-user data directory of the test run's
+# own, never the user's calibration.
+os.environ["PYTHONPATH"] = os.pathsep.join(
+    [str(REPO / "tests"), *filter(None, os.environ.get("PYTHONPATH", "").split(os.pathsep))])
+os.environ["SWINGSTRIKE_DATA_DIR"] = tempfile.mkdtemp(prefix="swingstrike-test-data-")
+atexit.register(shutil.rmtree, os.environ["SWINGSTRIKE_DATA_DIR"], True)
 
 
 def free_port() -> int:

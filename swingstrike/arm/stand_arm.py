@@ -7,8 +7,9 @@ from dataclasses import fields
 from pathlib import Path
 
 from swingstrike.arm.puma560 import ArmBase, Puma560, Puma560Config, RacketPlate
+from swingstrike.resources import default_stand
 
-DEFAULT_STAND = Path(__file__).resolve().parents[1] / "data" / "stand.toml"
+DEFAULT_STAND = default_stand()
 
 
 def load_arm(stand_path: str | Path | None = None) -> Puma560:
@@ -28,15 +29,15 @@ def load_arm(stand_path: str | Path | None = None) -> Puma560:
 # (ball 1 reaches y = -0.30 m at its largest drawn amplitude) and 0.2 m above them.
 READY_CONTACT_M = (-0.40, -0.45, 0.40)
 READY_NORMAL = (0.0, 1.0, 0.0)
+# The elbow-up branch the IK starts from (rad): the nominal configuration of the stand's arm.
+NOMINAL_SEED = (0.0, 0.6, -2.3, 0.0, -0.6, 0.0)
 
 
 def ready_configuration(arm: Puma560) -> "np.ndarray":
     """Joint angles of the ready pose (closed-form IK nearest the nominal elbow-up seed)."""
     import numpy as np
 
-    from swingstrike.arm.bench import NOMINAL_SEED
-
-    sol = arm.ik(np.array(READY_CONTACT_M), np.array(READY_NORMAL), NOMINAL_SEED)
+    sol = arm.ik(np.array(READY_CONTACT_M), np.array(READY_NORMAL), np.array(NOMINAL_SEED))
     q = getattr(sol, "q", None)
     if q is None:
         raise ValueError(f"the ready pose {READY_CONTACT_M} is unreachable: {sol.detail}")

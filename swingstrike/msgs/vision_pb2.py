@@ -25,17 +25,17 @@ _sym_db = _symbol_database.Default()
 from swingstrike.msgs import common_pb2 as swingstrike_dot_msgs_dot_common__pb2
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x1dswingstrike/msgs/vision.proto\x12\x0bswingstrike\x1a\x1dswingstrike/msgs/common.proto\"\xa7\x02\n\x0f\x42\x61llObservation\x12\x0c\n\x04\x62\x61ll\x18\x01 \x01(\r\x12\r\n\x05\x66ound\x18\x02 \x01(\x08\x12$\n\x04mode\x18\x03 \x01(\x0e\x32\x16.swingstrike.TrackMode\x12%\n\tcentre_px\x18\x04 \x01(\x0b\x32\x12.swingstrike.Pixel\x12,\n\x10\x63\x65ntre_binary_px\x18\x05 \x01(\x0b\x32\x12.swingstrike.Pixel\x12\x0c\n\x04x_mm\x18\x06 \x01(\x01\x12\x0c\n\x04y_mm\x18\x07 \x01(\x01\x12\x0f\n\x07\x61rea_px\x18\x08 \x01(\x01\x12\r\n\x05\x66lags\x18\t \x01(\r\x12(\n\x0cpredicted_px\x18\n \x01(\x0b\x32\x12.swingstrike.Pixel\x12\x16\n\x0ehas_prediction\x18\x0b \x01(\x08\"\xa6\x01\n\x10\x42\x61llObservations\x12\x11\n\tframe_seq\x18\x01 \x01(\x04\x12\x13\n\x0b\x65xposure_ns\x18\x02 \x01(\x03\x12\x14\n\x0cprocessed_ns\x18\x03 \x01(\x03\x12+\n\x05\x62\x61lls\x18\x04 \x03(\x0b\x32\x1c.swingstrike.BallObservation\x12\x13\n\x0bpixels_read\x18\x05 \x01(\r\x12\x12\n\ncompute_us\x18\x06 \x01(\x01*\x85\x01\n\tTrackMode\x12\x16\n\x12TRACK_MODE_UNKNOWN\x10\x00\x12\x15\n\x11TRACK_MODE_SEARCH\x10\x01\x12\x18\n\x14TRACK_MODE_PREDICTED\x10\x02\x12\x13\n\x0fTRACK_MODE_LOST\x10\x03\x12\x1a\n\x16TRACK_MODE_OUT_OF_VIEW\x10\x04\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x1dswingstrike/msgs/vision.proto\x12\x0bswingstrike\x1a\x1dswingstrike/msgs/common.proto\"\xa7\x02\n\x0f\x42\x61llObservation\x12\x0c\n\x04\x62\x61ll\x18\x01 \x01(\r\x12\r\n\x05\x66ound\x18\x02 \x01(\x08\x12$\n\x04mode\x18\x03 \x01(\x0e\x32\x16.swingstrike.TrackMode\x12%\n\tcentre_px\x18\x04 \x01(\x0b\x32\x12.swingstrike.Pixel\x12,\n\x10\x63\x65ntre_binary_px\x18\x05 \x01(\x0b\x32\x12.swingstrike.Pixel\x12\x0c\n\x04x_mm\x18\x06 \x01(\x01\x12\x0c\n\x04y_mm\x18\x07 \x01(\x01\x12\x0f\n\x07\x61rea_px\x18\x08 \x01(\x01\x12\r\n\x05\x66lags\x18\t \x01(\r\x12(\n\x0cpredicted_px\x18\n \x01(\x0b\x32\x12.swingstrike.Pixel\x12\x16\n\x0ehas_prediction\x18\x0b \x01(\x08\"\xcb\x01\n\x10\x42\x61llObservations\x12\x11\n\tframe_seq\x18\x01 \x01(\x04\x12\x13\n\x0b\x65xposure_ns\x18\x02 \x01(\x03\x12\x14\n\x0cprocessed_ns\x18\x03 \x01(\x03\x12+\n\x05\x62\x61lls\x18\x04 \x03(\x0b\x32\x1c.swingstrike.BallObservation\x12\x13\n\x0bpixels_read\x18\x05 \x01(\r\x12\x12\n\ncompute_us\x18\x06 \x01(\x01\x12\x10\n\x08width_px\x18\x07 \x01(\r\x12\x11\n\theight_px\x18\x08 \x01(\r*\x85\x01\n\tTrackMode\x12\x16\n\x12TRACK_MODE_UNKNOWN\x10\x00\x12\x15\n\x11TRACK_MODE_SEARCH\x10\x01\x12\x18\n\x14TRACK_MODE_PREDICTED\x10\x02\x12\x13\n\x0fTRACK_MODE_LOST\x10\x03\x12\x1a\n\x16TRACK_MODE_OUT_OF_VIEW\x10\x04\x62\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
 _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'swingstrike.msgs.vision_pb2', _globals)
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
-  _globals['_TRACKMODE']._serialized_start=545
-  _globals['_TRACKMODE']._serialized_end=678
+  _globals['_TRACKMODE']._serialized_start=582
+  _globals['_TRACKMODE']._serialized_end=715
   _globals['_BALLOBSERVATION']._serialized_start=78
   _globals['_BALLOBSERVATION']._serialized_end=373
   _globals['_BALLOBSERVATIONS']._serialized_start=376
-  _globals['_BALLOBSERVATIONS']._serialized_end=542
+  _globals['_BALLOBSERVATIONS']._serialized_end=579
 # @@protoc_insertion_point(module_scope)

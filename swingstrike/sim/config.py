@@ -9,10 +9,12 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
+from swingstrike.resources import default_stand
+
 Vec3 = tuple[float, float, float]
 Pair = tuple[float, float]
 
-DEFAULT_STAND_PATH = Path(__file__).resolve().parent.parent / "data" / "stand.toml"
+DEFAULT_STAND_PATH = default_stand()
 
 
 class StandConfigError(ValueError):

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from swingstrike.arm.bench import (
+from swingstrike.tools.bench.arm import (
     STREAM_RATE_HZ,
     approach_motions,
     reach_time,

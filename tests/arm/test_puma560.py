@@ -8,7 +8,7 @@ import tomllib
 import numpy as np
 import pytest
 
-from swingstrike.arm.bench import strike_cases
+from swingstrike.tools.bench.arm import strike_cases
 from swingstrike.arm.puma560 import (
     ArmBase,
     IkConfig,

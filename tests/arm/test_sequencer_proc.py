@@ -1,7 +1,8 @@
 """The arm sequencer process without a bus: its limit guard and the setpoints it streams.
 
-A fake node and a fake clock drive ``swingstrike.procs.sequencer.Sequencer`` tick by tick;
-every published setpoint is compared exactly with what the motion it executes gives.
+A fake node and a fake clock drive ``swingstrike.procs.sequencer.Sequencer`` (its
+``StrikeSequencer`` logic from swingstrike.arm.sequencing) tick by tick; every published
+setpoint is compared exactly with what the motion it executes gives.
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ from swingstrike.msgs import ArmSetpoint, ArmState, ExperimentCommand, MotionEst
 from swingstrike.planning.planner import Plan
 from swingstrike.procs import sequencer as seq_mod
 from swingstrike.procs.planner import plan_msg
-from swingstrike.procs.sequencer import LimitGuard, Sequencer
+from swingstrike.arm.sequencing import LimitGuard
+from swingstrike.procs.sequencer import Sequencer
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "planning"))
 import plan_helpers as helpers  # noqa: E402
@@ -132,18 +134,18 @@ def _expected(seq: Sequencer, now_s: float) -> tuple[list[float], list[float], l
     """What the sequencer should send at now_s, from the motion it executes (read before
     the tick); None at the tick that ends a strike (the return it starts is checked from
     the next tick on)."""
-    t_arm = now_s + seq.lead_s
-    if seq.motion is not None:
-        if seq.motion.phase(t_arm) == "done":
+    t_arm = now_s + seq.logic.lead_s
+    if seq.logic.motion is not None:
+        if seq.logic.motion.phase(t_arm) == "done":
             return None
-        q, dq, ddq = seq.motion.setpoint(now_s)
-    elif seq.trajectory is not None and seq.motion is None:
-        q, dq, ddq = seq.trajectory.sample(t_arm)
-        if t_arm >= seq.trajectory.t_end_s:
+        q, dq, ddq = seq.logic.motion.setpoint(now_s)
+    elif seq.logic.trajectory is not None and seq.logic.motion is None:
+        q, dq, ddq = seq.logic.trajectory.sample(t_arm)
+        if t_arm >= seq.logic.trajectory.t_end_s:
             dq, ddq = np.zeros(6), np.zeros(6)
     else:
-        assert seq.hold is not None
-        q, dq, ddq = seq.hold, np.zeros(6), np.zeros(6)
+        assert seq.logic.hold is not None
+        q, dq, ddq = seq.logic.hold, np.zeros(6), np.zeros(6)
     return q.tolist(), dq.tolist(), ddq.tolist()
 
 
@@ -213,7 +215,7 @@ def _run(clock: FakeClock, *, until_s: float, plan: Any = None, plan_at_s: float
         if abs(now - reset_at_s) < PERIOD_S / 2:
             node.handlers["ss/experiment/command"](ExperimentCommand(action="reset", trial=1))
         clock.t_s = now
-        want = _expected(seq, now) if seq.hold is not None and seq.phase != "stopping" else None
+        want = _expected(seq, now) if seq.logic.hold is not None and seq.logic.phase != "stopping" else None
         expected.append((now, *(want or (None, None, None))))
         seq.tick()
         k += 1
@@ -239,12 +241,12 @@ def _check_stream(node: FakeNode, expected: list[tuple], *, until_phase_s: float
 def test_the_first_arm_state_starts_the_return_and_ends_the_subscription(clock: FakeClock) -> None:
     node, seq, expected = _run(clock, until_s=103.0)
     assert node.session.subscribers["ss/arm/state"].undeclared
-    assert seq.trajectory is None and seq.phase == "idle"
+    assert seq.logic.trajectory is None and seq.logic.phase == "idle"
     # the return was planned from the state's arrival (100.0037 s), not from the next tick
     first = _setpoints(node)[0]
     assert first.t_ns == int(round(100.01 * 1e9))
     _check_stream(node, expected, until_phase_s=math.inf)
-    np.testing.assert_array_equal(seq.hold, helpers.q_ready())
+    np.testing.assert_array_equal(seq.logic.hold, helpers.q_ready())
 
 
 def test_a_malformed_estimate_is_rejected_and_does_not_count(clock: FakeClock) -> None:
@@ -254,11 +256,11 @@ def test_a_malformed_estimate_is_rejected_and_does_not_count(clock: FakeClock) -
     clock.t_s = 5.0
     estimates.callback(Sample(ArmState(), "ss/estimator/motion"))
     seq.tick()
-    assert seq.last_estimate_s == -math.inf and len(node.rejections) == 1
+    assert seq.logic.last_estimate_s == -math.inf and len(node.rejections) == 1
     estimates.callback(Sample(MotionEstimate(t_ns=1), "ss/estimator/motion"))
     clock.t_s = 5.004
     seq.tick()
-    assert seq.last_estimate_s == 5.0               # when it arrived, not when it was seen
+    assert seq.logic.last_estimate_s == 5.0               # when it arrived, not when it was seen
     seq.close()
     assert estimates.undeclared and node.session.subscribers["ss/arm/state"].undeclared
 
@@ -278,7 +280,7 @@ def test_a_strike_is_streamed_as_planned(clock: FakeClock) -> None:
                                q_start=helpers.q_ready())
     assert any("executing plan" in text for _, text in node.logs), node.logs
     assert not any(level == "warning" for level, _ in node.logs), node.logs
-    assert seq.phase == "idle" and seq.motion is None and seq.guard.violations == 0
+    assert seq.logic.phase == "idle" and seq.logic.motion is None and seq.logic.guard.violations == 0
     _check_stream(node, expected, until_phase_s=math.inf)
 
 
@@ -295,5 +297,5 @@ def test_an_aborted_strike_stops_within_the_limits(clock: FakeClock, cause: str)
                                estimates_until_s=stop_s if cause == "stale" else math.inf)
     want = "plan withdrawn (reset)" if cause == "reset" else "motion estimate stale"
     assert any(want in text for _, text in node.logs), node.logs
-    assert seq.guard.violations == 0 and seq.phase == "idle"
+    assert seq.logic.guard.violations == 0 and seq.logic.phase == "idle"
     _check_stream(node, expected, until_phase_s=stop_s - 0.1)

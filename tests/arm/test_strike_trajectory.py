@@ -10,7 +10,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from swingstrike.arm.bench import STREAM_RATE_HZ, ready_configuration, strike_cases
+from swingstrike.tools.bench.arm import STREAM_RATE_HZ, ready_configuration, strike_cases
 from swingstrike.arm.controller import ArmController, ControllerConfig
 from swingstrike.arm.puma560 import Puma560
 from swingstrike.arm.strike_trajectory import (

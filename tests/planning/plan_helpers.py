@@ -8,7 +8,7 @@ import numpy as np
 
 from swingstrike.arm.puma560 import Puma560
 from swingstrike.estimation.model import MotionModel
-from swingstrike.planning.bench import example_models, ready_configuration
+from swingstrike.tools.bench.planning import example_models, ready_configuration
 from swingstrike.planning.geometry import StandGeometry
 from swingstrike.planning.planner import PlannerConfig, StrikePlanner
 

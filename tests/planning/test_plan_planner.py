@@ -23,7 +23,7 @@ from planning.plan_helpers import (
 
 from swingstrike.arm.strike_trajectory import JointState, StrikeMotion, plan_strike_motion
 from swingstrike.estimation.model import MotionModel, position_at
-from swingstrike.planning.bench import orbit_model
+from swingstrike.tools.bench.planning import orbit_model
 from swingstrike.planning.geometry import (
     BallGeometry,
     StandGeometry,

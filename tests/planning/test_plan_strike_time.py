@@ -20,7 +20,7 @@ from planning.plan_helpers import (
 )
 
 from swingstrike.estimation.model import deflection_at, position_at, state_at
-from swingstrike.planning.bench import orbit_model
+from swingstrike.tools.bench.planning import orbit_model
 from swingstrike.planning.geometry import bisector_plane
 from swingstrike.planning.strike_time import (
     StrikeTimeConfig,

@@ -18,8 +18,8 @@ from swingstrike.runtime import process as process_mod
 from swingstrike.runtime.config import BusConfig, LaunchError, ProcessConfig, load_launch
 from swingstrike.runtime.node import Node
 from swingstrike.runtime.params import (Param, ParamsError, ParamSpec, dataclass_table,
-                                        declared_params, markdown, parse_assignment,
-                                        process_modules)
+                                        declared_params, parse_assignment)
+from swingstrike.tools.params_doc import markdown, process_modules
 from swingstrike.supervisor import Supervisor
 
 from conftest import FAKE_LAUNCH, REPO, client, free_port, launch_file
@@ -153,7 +153,7 @@ def modules() -> list[str]:
 def test_every_process_module_declares_its_params(modules: list[str]) -> None:
     assert {"swingstrike.procs." + n for n in (
         "recorder", "sim_stand", "grabber", "tracker", "estimator", "planner", "sequencer",
-        "scene", "experiment", "fake_publisher", "fake_consumer")} <= set(modules)
+        "scene", "experiment")} == set(modules)      # the test fakes live in tests/fakes
     for name in modules:
         spec = declared_params(name)
         assert spec.params, name
@@ -204,7 +204,7 @@ def test_the_overrides_swingstrike_run_passes_are_accepted() -> None:
 def test_docs_params_md_is_current(modules: list[str]) -> None:
     page = (REPO / "docs" / "params.md").read_text()
     assert page == markdown(modules), \
-        "docs/params.md is stale: python -m swingstrike.runtime.params > docs/params.md"
+        "docs/params.md is stale: python -m swingstrike.tools.params_doc > docs/params.md"
 
 
 # -- process_main: the same check for a process started by hand -----------------------------
@@ -216,7 +216,7 @@ def test_docs_params_md_is_current(modules: list[str]) -> None:
 ])
 def test_process_main_refuses_bad_params_before_the_node(param: str, why: str, monkeypatch,
                                                          capsys) -> None:
-    from swingstrike.procs import fake_publisher
+    from fakes import fake_publisher
 
     def no_node(*_a, **_k):
         raise AssertionError("the node was built despite bad params")
@@ -248,13 +248,13 @@ def test_process_main_hands_setup_the_checked_params(monkeypatch) -> None:
         raise _Stop
 
     monkeypatch.setattr(process_mod, "Node", FakeNode)
-    spec = declared_params("swingstrike.procs.fake_publisher")
+    spec = declared_params("fakes.fake_publisher")
     with pytest.raises(_Stop):
         process_mod.process_main(setup, ["--launch", str(FAKE_LAUNCH), "--name", "publisher",
                                          "--param", "shm=False", "--param", "rate_hz=50"],
                                  params=spec)
     assert got == {"key": "ss/fake/probe", "rate_hz": 50.0, "payload_bytes": 64, "shm": False,
-                   "crash_after_s": None}
+                   "crash_after_s": None, "setup_s": 0.0}
 
 
 # -- the start gate: a run is refused before any process opens the bus ---------------------
@@ -364,11 +364,11 @@ def test_the_supervisor_itself_imports_no_process_module(tmp_path: Path) -> None
 def test_a_wrapper_module_uses_the_declaration_of_the_setup_it_reuses(tmp_path: Path,
                                                                        monkeypatch) -> None:
     (tmp_path / "traced_publisher.py").write_text(
-        "from swingstrike.procs import fake_publisher as fp\nsetup = fp.setup\n")
+        "from fakes import fake_publisher as fp\nsetup = fp.setup\n")
     (tmp_path / "traced_recorder.py").write_text(
         "from swingstrike.procs.recorder import setup\n")
     monkeypatch.syspath_prepend(str(tmp_path))
-    assert declared_params("traced_publisher") is declared_params("swingstrike.procs.fake_publisher")
+    assert declared_params("traced_publisher") is declared_params("fakes.fake_publisher")
     assert declared_params("traced_recorder") is declared_params("swingstrike.procs.recorder")
 
 

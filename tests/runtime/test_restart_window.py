@@ -65,8 +65,8 @@ class FakeClock:
 
 def _supervisor(tmp_path: Path, extra: str) -> tuple[Supervisor, FakeClock, io.StringIO]:
     text = FAKE_LAUNCH.read_text().replace(
-        'module = "swingstrike.procs.fake_consumer"',
-        f'module = "swingstrike.procs.fake_consumer"\n{extra}')
+        'module = "fakes.fake_consumer"',
+        f'module = "fakes.fake_consumer"\n{extra}')
     path = tmp_path / "launch.toml"
     path.write_text(text)
     out = io.StringIO()

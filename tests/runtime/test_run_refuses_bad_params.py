@@ -48,8 +48,8 @@ def test_run_refuses_a_bad_set_with_one_line_and_status_2(tmp_path: Path, settin
 
 
 @pytest.mark.parametrize("entry", [
-    ["swingstrike.runtime.launcher", "swingstrike.procs.fake_publisher"],
-    ["swingstrike.procs.fake_publisher"],
+    ["swingstrike.runtime.launcher", "fakes.fake_publisher"],
+    ["fakes.fake_publisher"],
 ], ids=["launcher", "by-hand"])
 def test_a_process_started_alone_refuses_a_bad_param_before_its_node(entry: list[str]) -> None:
     proc = subprocess.run(

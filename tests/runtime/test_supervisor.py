@@ -18,7 +18,7 @@ from mcap_protobuf.decoder import DecoderFactory
 from swingstrike.msgs import Heartbeat, Probe
 from swingstrike.runtime.bus import decode, encoding_of
 
-from conftest import children_of, client, launch_file, leaked_shm, shm_segments
+from conftest import children_of, client, launch_file, leaked_shm, read_log, shm_segments
 
 pytestmark = pytest.mark.integration
 
@@ -78,6 +78,21 @@ def test_duration_run_records_and_ends_clean(tmp_path: Path, stand_factory) -> N
     assert summary is not None and summary.statistics.message_count == sum(counts.values())
 
 
+def test_the_duration_counts_from_when_every_process_is_up(tmp_path: Path,
+                                                          stand_factory) -> None:
+    """A process whose setup takes 4 s (a first start compiling its kernels) still runs
+    the whole --duration, and the run ends clean (no process killed mid-setup)."""
+    launch, _ = launch_file(tmp_path, replace={
+        "params = { rate_hz = 100, payload_bytes = 64 }":
+        "params = { rate_hz = 100, payload_bytes = 64, setup_s = 4.0 }"})
+    stand = stand_factory(launch, duration=2)
+    assert stand.wait(90) == 0, stand.output
+    log = read_log(tmp_path / "logs")
+    probes = log["ss/fake/probe"]
+    ran_s = (probes[-1].log_time - probes[0].log_time) * 1e-9
+    assert len(probes) > 120 and ran_s > 1.5, (len(probes), ran_s)   # ~100 Hz for ~2 s
+
+
 def test_sigkill_child_restarts_within_a_second(tmp_path: Path, stand_factory) -> None:
     launch, hub = launch_file(tmp_path)
     stand = stand_factory(launch)
@@ -116,8 +131,8 @@ def test_sigkill_child_restarts_within_a_second(tmp_path: Path, stand_factory) -
 
 def test_child_ignoring_sigterm_is_killed_after_timeout(tmp_path: Path, stand_factory) -> None:
     launch, _ = launch_file(tmp_path, replace={
-        'module = "swingstrike.procs.fake_consumer"':
-        'module = "swingstrike.procs.fake_consumer"\nstop_timeout_s = 1.0\n'
+        'module = "fakes.fake_consumer"':
+        'module = "fakes.fake_consumer"\nstop_timeout_s = 1.0\n'
         'params = { ignore_signals = ["SIGINT", "SIGTERM"] }'})
     stand = stand_factory(launch, duration=3)
     t0 = time.monotonic()
@@ -156,8 +171,8 @@ def test_malformed_payloads_are_rejected_and_counted(tmp_path: Path, stand_facto
 
 def test_required_child_that_keeps_crashing_stops_the_run(tmp_path: Path, stand_factory) -> None:
     launch, _ = launch_file(tmp_path, replace={
-        'module = "swingstrike.procs.fake_consumer"':
-        'module = "swingstrike.procs.fake_consumer"\nmax_restarts = 2\n'
+        'module = "fakes.fake_consumer"':
+        'module = "fakes.fake_consumer"\nmax_restarts = 2\n'
         'params = { crash_after_s = 0.2 }'})
     stand = stand_factory(launch, duration=60)
     code = stand.wait(60)

@@ -13,7 +13,7 @@ from swingstrike.runtime.node import EvaluationOnly, Node
 
 from conftest import free_port
 
-PROCS = Path(__file__).resolve().parents[2] / "swingstrike" / "procs"
+PROCS = Path(__file__).resolve().parents[2] / "procs"
 PIPELINE = ("grabber", "tracker", "estimator", "planner", "sequencer")
 EVALUATION = {"recorder", "experiment", "scene"}
 

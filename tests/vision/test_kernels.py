@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from vision.vision_helpers import camera, tracker_for
 
-from swingstrike.vision.synthetic import default_orbits, fields
+from swingstrike.tools.bench.synthetic import default_orbits, fields
 from swingstrike.vision.windows import BandHit, WindowReader
 
 CAMERAS = {

@@ -7,7 +7,7 @@ import pytest
 from vision.vision_helpers import camera, default_orbits, still, tracker_for
 
 from swingstrike.vision import FieldResult
-from swingstrike.vision.synthetic import fields
+from swingstrike.tools.bench.synthetic import fields
 
 
 def _outside_scrambled(image: np.ndarray, result: FieldResult,

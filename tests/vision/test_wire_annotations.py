@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from vision.vision_helpers import camera, tracker_for, truth_predictor
 
-from swingstrike.vision.synthetic import default_orbits, fields
+from swingstrike.tools.bench.synthetic import default_orbits, fields
 from swingstrike.wire import annotations_bytes, annotations_msg
 
 

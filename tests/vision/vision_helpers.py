@@ -9,7 +9,7 @@ import numpy as np
 
 from swingstrike.sim.camera import Camera, CameraConfig
 from swingstrike.vision import FieldResult, Tracker, TrackerConfig
-from swingstrike.vision.synthetic import Orbit, centres_at, default_orbits, fields
+from swingstrike.tools.bench.synthetic import Orbit, centres_at, default_orbits, fields
 
 Predict = Callable[[int, float], "tuple[float, float] | None"]
 

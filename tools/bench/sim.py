@@ -1,4 +1,4 @@
-"""Speed and accuracy figures of the sim physics: ``python -m swingstrike.sim.bench``."""
+"""Speed and accuracy figures of the sim physics: ``python -m swingstrike.tools.bench.sim``."""
 
 from __future__ import annotations
 

@@ -37,17 +37,14 @@ import numpy as np
 from swingstrike.estimation.model import position_sigma_at
 from swingstrike.msgs import (BallObservations, ExperimentCommand, ExperimentOutcome,
                               MotionEstimate, SequencerState, SimTruth, StrikePlan)
-from swingstrike.msgs.planning_pb2 import Operation
 from swingstrike.runtime import topics
 from swingstrike.runtime.node import Node
 from swingstrike.runtime.params import Param, ParamSpec
 from swingstrike.runtime.process import process_main
 from swingstrike.sim import WORLD_LATE_S, WORLD_VOID_S
 from swingstrike.sim.config import load_stand_config
-from swingstrike.wire import model_from_msg
+from swingstrike.wire import OPERATION_CODES, model_from_msg
 
-OPS = {"target": Operation.OPERATION_TARGET, "ball": Operation.OPERATION_BALL,
-       "combo": Operation.OPERATION_COMBO}
 RELIABLE_SIGMA_M = 0.003   # "reliable prediction": 1-sigma at +5 s under 3 mm
 #: A trial during which the simulated world sent an output this much after its due time (s)
 #: did not run in real time: it is void (never a success) and counted in the summary.
@@ -55,7 +52,7 @@ SIM_BEHIND_S = WORLD_LATE_S
 
 PARAMS = ParamSpec(
     "experiment",
-    Param("operation", str, "target", "the trials' operation", choices=tuple(OPS)),
+    Param("operation", str, "target", "the trials' operation", choices=tuple(OPERATION_CODES)),
     Param("trials", int, 10, "how many trials", ge=1, le=100_000),
     Param("seed", int, 1, "seed of the first trial (trial k: seed + k)", ge=0, le=2**32 - 1),
     Param("trial_timeout_s", float, 15.0, "a trial without an outcome by then has failed, s",
@@ -101,8 +98,8 @@ class Experiment:
         params = PARAMS.check(params)   # (already checked by process_main; tests build it)
         self.node = node
         op = params["operation"]
-        if op not in OPS:
-            raise ValueError(f"operation must be one of {', '.join(OPS)}, got {op!r}")
+        if op not in OPERATION_CODES:
+            raise ValueError(f"operation must be one of {', '.join(OPERATION_CODES)}, got {op!r}")
         self.operation = op
         self.n_trials = params["trials"]
         if self.n_trials < 1:
@@ -157,7 +154,7 @@ class Experiment:
         self.ball_ball = False
         self.wrong = ""
         self.cmd_pub.put(ExperimentCommand(t_ns=sent_ns, trial=k + 1,
-                                           operation=OPS[self.operation], seed=seed,
+                                           operation=OPERATION_CODES[self.operation], seed=seed,
                                            action="reset", start_ns=start_ns))
         self.node.log("info", f"trial {k + 1}/{self.n_trials}: {self.operation}, seed {seed}")
 
@@ -187,7 +184,7 @@ class Experiment:
                               f"{fmt(tr.first_prediction_s)} commit {fmt(tr.plan_committed_s)} "
                               f"strike {fmt(tr.strike_s)} outcome {fmt(tr.outcome_s)} s{err}")
         self.out_pub.put(ExperimentOutcome(
-            t_ns=time.monotonic_ns(), trial=tr.index, operation=OPS[self.operation],
+            t_ns=time.monotonic_ns(), trial=tr.index, operation=OPERATION_CODES[self.operation],
             success=success, failure_mode=tr.failure_mode,
             first_detection_s=tr.first_detection_s or 0.0,
             first_prediction_s=tr.first_prediction_s or 0.0,

@@ -2,13 +2,17 @@
 
 Measured with the same clock on both sides (CLOCK_MONOTONIC is system-wide), for an 8 B
 payload and for one camera field, plain and through shared memory, at a given rate. Every
-other latency of ``swingstrike bench`` is quoted as a ratio to this floor.
+other latency of ``swingstrike bench`` is quoted as a ratio to this floor. The receiving
+process also reports its CPU time (user + sys, all its threads: zenoh's included) per
+sample between the first and the last: what receiving one sample costs any Python process
+of the stand before it does anything with it.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import struct
 import subprocess
 import sys
@@ -29,6 +33,7 @@ def _receive(hub: str, key: str, count: int, timeout_s: float) -> int:
     bus = BusConfig(hub=hub)
     lat: list[int] = []
     seqs: list[int] = []
+    cpu_s: list[float] = []        # process CPU time at the first and the last sample
     done = threading.Event()
 
     def on_sample(sample: zenoh.Sample) -> None:
@@ -37,6 +42,9 @@ def _receive(hub: str, key: str, count: int, timeout_s: float) -> int:
         t, seq = _T.unpack_from(data)
         lat.append(now - t)
         seqs.append(seq)
+        if len(lat) == 1 or len(lat) >= count:
+            times = os.times()
+            cpu_s.append(times.user + times.system)
         if len(lat) >= count:
             done.set()
 
@@ -46,7 +54,9 @@ def _receive(hub: str, key: str, count: int, timeout_s: float) -> int:
         done.wait(timeout_s)
         token.undeclare()
         sub.undeclare()
-    print(json.dumps({"latency_ns": lat, "seqs": seqs}), flush=True)
+    cpu_us = (1e6 * (cpu_s[-1] - cpu_s[0]) / (len(lat) - 1)) if len(cpu_s) > 1 else None
+    print(json.dumps({"latency_ns": lat, "seqs": seqs, "cpu_us_per_sample": cpu_us}),
+          flush=True)
     return 0
 
 
@@ -61,7 +71,7 @@ def measure(payload_bytes: int, rate_hz: float, count: int, *, shm: bool,
             f"{key}/ready", lambda s: ready.set() if s.kind == zenoh.SampleKind.PUT else None,
             history=True)
         child = subprocess.Popen(
-            [sys.executable, "-m", "swingstrike.tools.bench_zenoh", "receive", "--hub", hub,
+            [sys.executable, "-m", "swingstrike.tools.bench.floor", "receive", "--hub", hub,
              "--key", key, "--count", str(count + warmup)],
             stdout=subprocess.PIPE, text=True)
         try:
@@ -100,7 +110,8 @@ def measure(payload_bytes: int, rate_hz: float, count: int, *, shm: bool,
     return {"payload_bytes": payload_bytes, "rate_hz": rate_hz, "shm": shm,
             "sent": count, "received": received,
             "p50_us": float(np.percentile(lat, 50)), "p99_us": float(np.percentile(lat, 99)),
-            "max_us": float(lat.max())}
+            "max_us": float(lat.max()),
+            "receiver_cpu_us_per_sample": result.get("cpu_us_per_sample")}
 
 
 def bench_floor(count: int = 300, rate_hz: float = 500.0,

@@ -1,7 +1,8 @@
 """Fake publisher for tests: publishes swingstrike.Probe messages at a fixed rate.
 
 params: key (default "ss/fake/probe"), rate_hz (100), payload_bytes (8), shm (false),
-crash_after_s (none: exit with status 3 after that long, to test restarts).
+crash_after_s (none: exit with status 3 after that long, to test restarts), setup_s (0: how
+long its setup takes, as a first start that compiles its kernels).
 """
 
 from __future__ import annotations
@@ -24,11 +25,14 @@ PARAMS = ParamSpec(
     Param("shm", bool, False, "publish through shared memory"),
     Param("crash_after_s", float, None, "exit with status 3 this long after the start, s "
           "(unset: never)", ge=0.0, le=86400.0),
+    Param("setup_s", float, 0.0, "how long the setup takes before the first message, s",
+          ge=0.0, le=60.0),
 )
 
 
 def setup(node: Node, params: dict[str, Any]) -> None:
     params = PARAMS.check(params)
+    time.sleep(params["setup_s"])
     key = params["key"]
     rate = params["rate_hz"]
     payload = bytes(params["payload_bytes"])

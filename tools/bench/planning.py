@@ -1,4 +1,4 @@
-"""Planner figures: time per plan() call per operation (python -m swingstrike.planning.bench)."""
+"""Planner figures: time per plan() call per operation (python -m swingstrike.tools.bench.planning)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,6 @@ from swingstrike.estimation.model import MotionModel
 from swingstrike.planning.geometry import StandGeometry
 from swingstrike.planning.planner import Plan, PlannerConfig, StrikePlanner
 
-NOMINAL_SEED = (0.0, 0.6, -2.3, 0.0, -0.6, 0.0)
 OMEGA_RAD_S = 2.112
 ALPHA_PER_S = 0.005
 #: Semi-major axis ranges (ball 1, ball 2) per operation, as stand.toml [operations.*].

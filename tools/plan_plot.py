@@ -204,16 +204,17 @@ def save_png(path: str, image: np.ndarray) -> None:
 
 def main(argv: Sequence[str] | None = None) -> None:
     """Render the worked example of each operation to <dir>/plan_<operation>.png
-    (default dir: docs/img): ``python -m swingstrike.planning.plot [dir]``."""
+    (default dir: docs/img under the current directory):
+    ``python -m swingstrike.tools.plan_plot [dir]``."""
     import sys
     from pathlib import Path
 
     from swingstrike.arm.puma560 import Puma560
-    from swingstrike.planning.bench import example_models, ready_configuration
+    from swingstrike.tools.bench.planning import example_models, ready_configuration
     from swingstrike.planning.planner import PlannerConfig, StrikePlanner
 
     args = list(sys.argv[1:] if argv is None else argv)
-    out = Path(args[0]) if args else Path(__file__).resolve().parents[2] / "docs" / "img"
+    out = Path(args[0] if args else "docs/img")
     out.mkdir(parents=True, exist_ok=True)
     arm = Puma560()
     stand = StandGeometry.default()

@@ -8,61 +8,61 @@ from swingstrike.tools.bench import register
 
 
 def _sim(quick: bool) -> dict[str, Any]:
-    from swingstrike.sim.bench import bench_sim
+    from swingstrike.tools.bench.sim import bench_sim
 
     return bench_sim()
 
 
 def _tracker(quick: bool) -> dict[str, Any]:
-    from swingstrike.vision.bench import bench_tracker
+    from swingstrike.tools.bench.vision import bench_tracker
 
     return bench_tracker(n_fields=120 if quick else 250)
 
 
 def _estimator(quick: bool) -> dict[str, Any]:
-    from swingstrike.estimation.bench import bench_estimator
+    from swingstrike.tools.bench.estimation import bench_estimator
 
     return bench_estimator(trials=6 if quick else 20)
 
 
 def _arm(quick: bool) -> dict[str, Any]:
-    from swingstrike.arm.bench import bench_arm
+    from swingstrike.tools.bench.arm import bench_arm
 
     return bench_arm()
 
 
 def _planner(quick: bool) -> dict[str, Any]:
-    from swingstrike.planning.bench import bench_planner
+    from swingstrike.tools.bench.planning import bench_planner
 
     return bench_planner()
 
 
 def _loop(quick: bool) -> dict[str, Any]:
-    from swingstrike.tools.bench_loop import bench_loop
+    from swingstrike.tools.bench.loop import bench_loop
 
     return bench_loop(quick)
 
 
 def _sequencer(quick: bool) -> dict[str, Any]:
-    from swingstrike.tools.bench_loop import measure_setpoint_jitter
+    from swingstrike.tools.bench.loop import measure_setpoint_jitter
 
     return measure_setpoint_jitter(4.0 if quick else 8.0)
 
 
 def _budget(quick: bool) -> dict[str, Any]:
-    from swingstrike.tools.bench_realtime import bench_budget
+    from swingstrike.tools.bench.realtime import bench_budget
 
     return bench_budget(quick)
 
 
 def _isolation(quick: bool) -> dict[str, Any]:
-    from swingstrike.tools.bench_realtime import bench_isolation
+    from swingstrike.tools.bench.realtime import bench_isolation
 
     return bench_isolation(quick)
 
 
 def _load(quick: bool) -> dict[str, Any]:
-    from swingstrike.tools.bench_realtime import bench_load
+    from swingstrike.tools.bench.realtime import bench_load
 
     return bench_load(quick)
 

@@ -37,10 +37,8 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from swingstrike.arm.puma560 import Puma560
 from swingstrike.arm.stand_arm import load_arm
 from swingstrike.msgs import ArmState, ExperimentCommand, MotionEstimate, StrikePlan
-from swingstrike.msgs.planning_pb2 import Operation
 from swingstrike.planning.geometry import ImpactConfig, StandGeometry
 from swingstrike.planning.planner import Plan, PlannerConfig, Refusal, RefusalReason, StrikePlanner
 from swingstrike.runtime import topics
@@ -49,11 +47,9 @@ from swingstrike.runtime.node import Node
 from swingstrike.runtime.params import Param, ParamSpec, field_default
 from swingstrike.runtime.process import process_main
 from swingstrike.sim.config import load_stand_config
-from swingstrike.wire import model_from_msg, trial_start_ns
+from swingstrike.runtime.trial import TrialGate
+from swingstrike.wire import OPERATION_CODES, OPERATION_NAMES, model_from_msg
 
-OP_NAMES = {Operation.OPERATION_TARGET: "target", Operation.OPERATION_BALL: "ball",
-            Operation.OPERATION_COMBO: "combo"}
-OP_CODES = {v: k for k, v in OP_NAMES.items()}
 
 ARM_STATE_BUFFER = 64      # arm states kept between reads: 0.64 s at the arm's 100 Hz
 ARM_STATE_POLL_S = 0.1     # read them at least this often (s), planning or not
@@ -65,7 +61,7 @@ CONFIG_KEYS = ("margin_s", "horizon_s", "target_arrival_speed_m_s")
 PARAMS = ParamSpec(
     "planner",
     Param("operation", str, "", "\"\": wait for an experiment command; or the operation to "
-          "plan from the start", choices=("", *OP_CODES)),
+          "plan from the start", choices=("", *OPERATION_CODES)),
     Param("stand", str, None, "stand TOML (unset: the packaged one)"),
     Param("margin_s", float, field_default(PlannerConfig, "margin_s"),
           "time margin in the strike's budget, s", ge=0.0, le=5.0),
@@ -87,7 +83,7 @@ def _vec(out: Any, v: Any) -> None:
 
 def plan_msg(plan: Plan, t_ns: int, committed: bool, planning_us: float, trial: int) -> StrikePlan:
     """The bus message of a feasible plan."""
-    msg = StrikePlan(t_ns=t_ns, plan_id=plan.plan_id, operation=OP_CODES[plan.operation],
+    msg = StrikePlan(t_ns=t_ns, plan_id=plan.plan_id, operation=OPERATION_CODES[plan.operation],
                      feasible=True, committed=committed, strike_time_s=plan.t_s,
                      tau_s=plan.tau_s, racket_speed_m_s=plan.racket_speed_m_s,
                      tau1_s=plan.tau1_s, slack_s=plan.slack_s,
@@ -120,6 +116,7 @@ class PlannerProcess:
         op = params["operation"]
         self.operation = op or None
         self.trial = 0
+        self.gate = TrialGate()
         self.live_clock = params["clock"] == "live"
         self.q_current: np.ndarray | None = None
         self.committed: Plan | None = None
@@ -138,13 +135,13 @@ class PlannerProcess:
     def on_command(self, cmd: ExperimentCommand) -> None:
         if cmd.action != "reset":
             return
-        op = OP_NAMES.get(cmd.operation)
+        op = OPERATION_NAMES.get(cmd.operation)
         if op is None:
             raise ValueError(f"experiment command with no operation ({cmd.operation})")
         self.operation, self.trial = op, cmd.trial
         self.planner.reset()
         self.committed, self.done, self._last_refusal = None, False, ""
-        self.reset_ns = trial_start_ns(cmd)
+        self.gate.reset(cmd)
         self.node.status = f"trial {cmd.trial}: {op}"
 
     def read_arm_states(self) -> None:
@@ -177,7 +174,7 @@ class PlannerProcess:
         self.read_arm_states()              # plan from the newest pose at rest
         if self.q_current is None:
             return
-        if est.t_ns < getattr(self, "reset_ns", 0):
+        if not self.gate.admits(est.t_ns):
             return
         t_now = est.t_ns * 1e-9
         if self.live_clock:
@@ -218,7 +215,7 @@ class PlannerProcess:
                 self.node.log("info", f"no plan: {reason}")
                 self._last_refusal = reason
             self.pub.put(StrikePlan(t_ns=est.t_ns, feasible=False, refusal=reason,
-                                    operation=OP_CODES[self.operation], planning_us=planning_us,
+                                    operation=OPERATION_CODES[self.operation], planning_us=planning_us,
                                     trial=self.trial), est.t_ns)
 
 

@@ -36,8 +36,6 @@ from swingstrike.runtime.bus import encoding_of
 from swingstrike.runtime.config import BusConfig
 from swingstrike.tools.replay import BusOutput, Replayer, ReplayError, ReplaySource, Selection
 
-REPO = Path(__file__).resolve().parents[2]
-
 # What each replaceable process publishes (its outputs are compared, not replayed).
 PRODUCES: dict[str, tuple[str, ...]] = {
     "tracker": (topics.OBSERVATIONS, "ss/camera/*/annotations"),
@@ -223,7 +221,6 @@ def run_replace(log: Path, procs: list[str], launch: Path, rate: float, toleranc
                             "--log-dir", str(tmp), "--no-live", "--only", "recorder", *procs,
                             "--set", 'tracker.frames="all"',
                             "--set", 'planner.clock="data"'],
-                           cwd=REPO,
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines: list[str] = []
     try:

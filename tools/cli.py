@@ -8,8 +8,9 @@ import sys
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-DEFAULT_LAUNCH = REPO / "launch.toml"
+from swingstrike.resources import default_launch
+
+DEFAULT_LAUNCH = default_launch()
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -177,7 +178,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 def _cmd_calibrate(args: argparse.Namespace) -> int:
     from rich.console import Console
 
-    from swingstrike.calibration_file import DEFAULT_CALIBRATION
+    from swingstrike.resources import user_calibration
     from swingstrike.tools.calibrate import run_calibrate
 
     if args.log is None and not args.live:
@@ -191,7 +192,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         except LaunchError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
-    return run_calibrate(args.log, args.output or DEFAULT_CALIBRATION, live_hub=hub,
+    return run_calibrate(args.log, args.output or user_calibration(), live_hub=hub,
                          duration_s=args.duration, start_s=args.start, tape_m=args.tape,
                          stand=args.stand, console=Console(), rest1_m=args.rest1)
 
@@ -202,9 +203,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="start the stand from a launch file (supervisor)")
     run.add_argument("--launch", type=Path, default=DEFAULT_LAUNCH,
-                     help=f"launch file (default: {DEFAULT_LAUNCH.name} of the checkout)")
+                     help=f"launch file (default: the default stand, {DEFAULT_LAUNCH})")
     run.add_argument("--duration", type=float, default=None,
-                     help="stop after this many seconds (default: until Ctrl-C)")
+                     help="stop after the stand has run this many seconds, counted from when "
+                     "every process is up (default: until Ctrl-C)")
     run.add_argument("--log-dir", type=Path, default=None,
                      help="where the run's MCAP goes (default: [supervisor] log_dir)")
     run.add_argument("--op", choices=("target", "ball", "combo"), default=None,
@@ -244,7 +246,9 @@ def build_parser() -> argparse.ArgumentParser:
                      "(default: the stand file's)")
     cal.add_argument("--stand", type=Path, default=None, help="stand TOML (string length, camera height)")
     cal.add_argument("-o", "--output", type=Path, default=None,
-                     help="calibration file to write (default: the packaged one)")
+                     help="calibration file to write (default: the per-user one, "
+                     "$XDG_DATA_HOME/swingstrike/calibration.toml, which the tracker and "
+                     "estimator then read)")
     cal.set_defaults(func=_cmd_calibrate)
 
     sch = sub.add_parser("schemas", help="regenerate (or --check) the protobuf code")

@@ -1,4 +1,9 @@
-"""Regenerate swingstrike/msgs/*_pb2.py from the .proto files in schemas/."""
+"""Regenerate swingstrike/msgs/*_pb2.py from the .proto files in schemas/.
+
+The schemas are the packaged ones (swingstrike.resources.schema_root: in a checkout, the
+top-level schemas/) and the code goes into the swingstrike.msgs package it is imported
+from: in a checkout, the source tree.
+"""
 
 from __future__ import annotations
 
@@ -6,12 +11,14 @@ import argparse
 import shutil
 import sys
 import tempfile
+from importlib import resources
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[2]
-SCHEMA_ROOT = REPO / "schemas"
+from swingstrike.resources import schema_root
+
+SCHEMA_ROOT = schema_root()
 PROTO_DIR = SCHEMA_ROOT / "swingstrike" / "msgs"
-OUT_DIR = REPO / "swingstrike" / "msgs"
+OUT_DIR = Path(str(resources.files("swingstrike.msgs")))
 
 
 def proto_files() -> list[Path]:
@@ -62,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         for name in extra:
             (OUT_DIR / name).unlink()
-        print(f"generated {len(fresh)} modules in {OUT_DIR.relative_to(REPO)}"
+        print(f"generated {len(fresh)} modules in {OUT_DIR}"
               + (f" ({len(stale)} changed)" if stale else " (unchanged)"))
     return 0
 

@@ -6,8 +6,8 @@ their parameters, epoch, alpha, omega, rest position, covariance, kind and the n
 measurements behind them. Rejected observations (NaN, time going backwards, duplicates,
 swapped balls, outliers) are counted by reason and logged; they never change a model.
 
-params: calibration (path; default the packaged one), model_kind ("auto" | "linear" |
-"nonlinear"), nonlinear_threshold_m (0.05), max_gap_s (1.5), nonlinear_min_interval_s
+params: calibration (path; default the user's own, else the packaged one), model_kind
+("auto" | "linear" | "nonlinear"), nonlinear_threshold_m (0.05), max_gap_s (1.5), nonlinear_min_interval_s
 (0.02: the spherical-pendulum refit at most 50 times a second), pixel_pitch_mm (0.017);
 declared with their ranges in ``PARAMS`` (docs/params.md).
 """
@@ -21,13 +21,15 @@ from typing import Any
 import zenoh
 
 from swingstrike.calibration_file import camera_geometry, load_calibration
+from swingstrike.resources import default_calibration
 from swingstrike.estimation.estimator import MODEL_KINDS, Estimator, EstimatorConfig
 from swingstrike.msgs import BallObservations, ExperimentCommand, MotionEstimate
 from swingstrike.runtime import topics
 from swingstrike.runtime.node import Node
 from swingstrike.runtime.params import Param, ParamSpec, field_default
 from swingstrike.runtime.process import process_main
-from swingstrike.wire import model_to_msg, trial_start_ns
+from swingstrike.runtime.trial import TrialGate
+from swingstrike.wire import model_to_msg
 
 # Outcomes that are not rejections.
 HANDLED = {"accepted", "pending", "strike_restart", "long_gap", "nonlinear_fallback"}
@@ -38,7 +40,8 @@ CONFIG_KEYS = ("model_kind", "nonlinear_threshold_m", "max_gap_s", "nonlinear_mi
 
 PARAMS = ParamSpec(
     "estimator",
-    Param("calibration", str, None, "calibration TOML (unset: the packaged one)"),
+    Param("calibration", str, None, "calibration TOML (unset: the user's own, from "
+          "`swingstrike calibrate`, else the packaged one)"),
     Param("model_kind", str, field_default(EstimatorConfig, "model_kind"),
           "\"linear\" (the paper), \"nonlinear\" (spherical pendulum) or \"auto\" "
           "(nonlinear on large swings)", choices=MODEL_KINDS),
@@ -62,8 +65,9 @@ class EstimatorProcess:
     def __init__(self, node: Node, params: dict[str, Any]) -> None:
         params = PARAMS.check(params)   # (already checked by process_main; tests build it)
         self.node = node
-        cal_path = params["calibration"]
+        cal_path = params["calibration"] or default_calibration()
         cals = load_calibration(cal_path)
+        node.log("info", f"calibration: {cal_path}")
         cfg = replace(EstimatorConfig(), **{key: params[key] for key in CONFIG_KEYS})
         self._cal_path = cal_path
         self._pitch = params["pixel_pitch_mm"]
@@ -74,7 +78,7 @@ class EstimatorProcess:
         self.fit_ids = [0] * len(cals)
         self.pub = node.publisher(topics.MOTION, MotionEstimate,
                                   priority=zenoh.Priority.INTERACTIVE_HIGH, express=True)
-        self._reset_ns = 0
+        self.gate = TrialGate()
         node.subscribe(topics.COMMAND, ExperimentCommand, self.on_command)
         node.subscribe(topics.OBSERVATIONS, BallObservations, self.on_observations,
                        time_of=lambda m: m.exposure_ns)
@@ -87,16 +91,16 @@ class EstimatorProcess:
         return self.estimator
 
     def on_command(self, cmd: ExperimentCommand) -> None:
-        if cmd.action == "reset" and self.estimator is not None:
+        if self.gate.reset(cmd) and self.estimator is not None:
             self.estimator.reset()
             self.fit_ids = [f + 1 for f in self.fit_ids]
-            self._reset_ns = trial_start_ns(cmd)
 
     def on_observations(self, obs: BallObservations) -> None:
-        if obs.exposure_ns < self._reset_ns:
+        if not self.gate.admits(obs.exposure_ns):
             return                      # a field of the previous trial
-        # The field size is implied by the tracker's coordinates; the default stand's.
-        est = self._ensure(350, 270)
+        if not (obs.width_px and obs.height_px):
+            raise ValueError(f"field {obs.frame_seq}: observations without the field size")
+        est = self._ensure(obs.width_px, obs.height_px)
         t_s = obs.exposure_ns * 1e-9
         updated = False
         for b in obs.balls:

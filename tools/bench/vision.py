@@ -17,7 +17,7 @@ from swingstrike.sim.camera import Camera, CameraConfig
 from swingstrike.vision.config import TrackerConfig
 from swingstrike.vision.draw import annotate, draw_circle, draw_cross, upscale
 from swingstrike.vision.results import FieldResult
-from swingstrike.vision.synthetic import Orbit, centres_at, default_orbits, fields
+from swingstrike.tools.bench.synthetic import Orbit, centres_at, default_orbits, fields
 from swingstrike.vision.tracker import Tracker
 
 # A swing of 0.45 m: 0.95 m/s at the bottom, and ball 1 leaves the field at its far end.
@@ -273,7 +273,7 @@ def _print_table(figures: dict) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """``python -m swingstrike.vision.bench [--fields N] [--json] [--images DIR]``.
+    """``python -m swingstrike.tools.bench.vision [--fields N] [--json] [--images DIR]``.
 
     Prints :func:`bench_tracker`'s figures (a table, or JSON); ``--images DIR`` also
     writes camera_field.png and tracker_field.png there.

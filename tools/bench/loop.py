@@ -21,11 +21,10 @@ import numpy as np
 import zenoh
 
 from swingstrike.msgs import BallObservations
+from swingstrike.resources import default_launch
 from swingstrike.runtime import topics
 from swingstrike.runtime.bus import decode, open_session
 from swingstrike.runtime.config import BusConfig
-
-REPO = Path(__file__).resolve().parents[2]
 
 
 def _free_port() -> int:
@@ -36,7 +35,7 @@ def _free_port() -> int:
 
 def loop_launch(rate_hz: float, record: bool, port: int, out: Path) -> Path:
     """A copy of launch.toml at ``rate_hz`` fields/s on ``port``, recorder on or off."""
-    text = (REPO / "launch.toml").read_text()
+    text = default_launch().read_text()
     text = re.sub(r'hub = "tcp/127\.0\.0\.1:\d+"', f'hub = "tcp/127.0.0.1:{port}"', text)
     text, n = re.subn(r"truth_rate_hz = (\d+) \}", rf"truth_rate_hz = \1, field_rate_hz = {rate_hz} }}",
                       text)
@@ -59,7 +58,7 @@ def measure_loop(rate_hz: float, *, record: bool, seconds: float = 8.0,
         proc = subprocess.Popen([sys.executable, "-m", "swingstrike", "run", "--launch",
                                  str(launch), "--duration", str(seconds + warmup_s + 3),
                                  "--log-dir", tmp, "--no-live"],
-                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, cwd=REPO)
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
         lat: list[tuple[int, int, int]] = []
         lock = threading.Lock()
 
@@ -133,7 +132,7 @@ def measure_setpoint_jitter(seconds: float = 6.0) -> dict[str, float]:
         proc = subprocess.Popen([sys.executable, "-m", "swingstrike", "run", "--launch",
                                  str(launch), "--duration", str(seconds + 6), "--log-dir", tmp,
                                  "--no-live", "--only", "sim_stand", "sequencer"],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=REPO)
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         sent: list[int] = []
         recv: list[int] = []
         try:

@@ -6,7 +6,7 @@ windows (no round trip), and publishes each ball's centre on ss/tracker/observat
 what it read on ss/camera/NAME/annotations (foxglove.ImageAnnotations) on the field's
 timestamp. Until models arrive it predicts from its own last fields.
 
-params: camera ("cam0"), calibration (path; default the packaged calibration),
+params: camera ("cam0"), calibration (path; default the user's own, else the packaged one),
 use_estimator (true), annotations (true), tracker (table of TrackerConfig overrides),
 frames ("latest": a late tracker skips to the newest field and counts the drops, as the live
 loop must; "all": every field in order, for deterministic reprocessing of a log),
@@ -25,6 +25,7 @@ import zenoh
 from foxglove_schemas_protobuf.ImageAnnotations_pb2 import ImageAnnotations
 
 from swingstrike.calibration_file import CalibrationFileError, camera_geometry, load_calibration
+from swingstrike.resources import default_calibration
 from swingstrike.estimation.model import position_at
 from swingstrike.estimation.pseudo import PseudoMap
 from swingstrike.msgs import BallObservations, ExperimentCommand, Frame, MotionEstimate
@@ -36,13 +37,13 @@ from swingstrike.runtime.process import process_main
 from swingstrike.vision.kernels import warm_up as warm_up_kernels
 from swingstrike.vision.config import TrackerConfig
 from swingstrike.vision.results import FrameError, NoBackgroundError
+from swingstrike.runtime.trial import TrialGate
 from swingstrike.vision.tracker import Tracker
 from swingstrike.wire import (
     annotations_bytes,
     frame_pixels,
     model_from_msg,
     observations_msg,
-    trial_start_ns,
 )
 
 PIXEL_PITCH_MM = 0.017
@@ -56,7 +57,8 @@ BACKGROUND_QUERY_PERIOD_S = 0.1
 PARAMS = ParamSpec(
     "tracker",
     Param("camera", str, "cam0", "camera name (topics ss/camera/NAME/...)"),
-    Param("calibration", str, None, "calibration TOML (unset: the packaged one)"),
+    Param("calibration", str, None, "calibration TOML (unset: the user's own, from "
+          "`swingstrike calibrate`, else the packaged one)"),
     Param("use_estimator", bool, True, "centre the windows on the estimator's models"),
     Param("annotations", bool, True, "publish what it read as foxglove.ImageAnnotations"),
     Param("tracker", dict, {}, "TrackerConfig overrides (swingstrike/vision/config.py)",
@@ -80,7 +82,7 @@ class TrackerProcess:
         self.use_estimator = params["use_estimator"]
         self.annotate = params["annotations"]
         self.maps: list[PseudoMap] | None = None
-        self._cal_path = params["calibration"]
+        self._cal_path = params["calibration"] or default_calibration()
         self.models: dict[int, Any] = {}                 # the models used for this field
         self.history: dict[int, deque] = {}               # recent models per ball
         self._last_exposure_ns: int | None = None
@@ -90,7 +92,7 @@ class TrackerProcess:
         self.ann_pub = node.publisher(topics.ANNOTATIONS.format(camera=self.camera),
                                       ImageAnnotations)
         self._have_bg = False
-        self._reset_ns = 0
+        self.gate = TrialGate()
         self._last_bg_query = 0.0
         self._not_found_since: float | None = None
         keep = params["frames"]
@@ -137,14 +139,13 @@ class TrackerProcess:
                 self.node.log("warning", f"{exc}; predicting from the tracker's own fields")
 
     def on_command(self, cmd: ExperimentCommand) -> None:
-        if cmd.action == "reset":      # a new trial: the balls are somewhere else
+        if self.gate.reset(cmd):       # a new trial: the balls are somewhere else
             self.tracker.reset()
             self.models.clear()
             self.history.clear()
-            self._reset_ns = trial_start_ns(cmd)
 
     def on_motion(self, est: MotionEstimate) -> None:
-        if est.t_ns < self._reset_ns:
+        if not self.gate.admits(est.t_ns):
             return
         for m in est.models:
             self.history.setdefault(m.ball, deque(maxlen=8)).append((est.t_ns, model_from_msg(m)))
@@ -185,7 +186,7 @@ class TrackerProcess:
         if not self._have_bg:
             self.node.extra_dropped += 1            # no background yet: cannot subtract
             return
-        if frame.header.exposure_ns < self._reset_ns:
+        if not self.gate.admits(frame.header.exposure_ns):
             return                                  # the balls are being re-hung: no trial
         img = frame_pixels(frame)
         h = frame.header

@@ -1,4 +1,4 @@
-"""Arm figures: IK/FK/planning times, reach time, coverage (python -m swingstrike.arm.bench)."""
+"""Arm figures: IK/FK/planning times, reach time, coverage (python -m swingstrike.tools.bench.arm)."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from swingstrike.arm.controller import ArmController, ArmState, ControllerConfig
+from swingstrike.arm.stand_arm import NOMINAL_SEED as STAND_NOMINAL_SEED
 from swingstrike.arm.puma560 import FloatArray, IkFailure, Puma560
 from swingstrike.arm.strike_trajectory import (
     JointState,
@@ -25,7 +26,7 @@ BALL_RADIUS_M = 0.0335
 STRING_LENGTH_M = 2.20
 READY_CONTACT_M = np.array([-0.35, -0.30, 0.30])
 READY_NORMAL = np.array([0.0, 1.0, 0.0])
-NOMINAL_SEED = np.array([0.0, 0.6, -2.3, 0.0, -0.6, 0.0])
+NOMINAL_SEED = np.array(STAND_NOMINAL_SEED)
 STREAM_RATE_HZ = 250.0
 
 

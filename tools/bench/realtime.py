@@ -34,8 +34,9 @@ from typing import Any
 
 import numpy as np
 
+from swingstrike.resources import default_launch
 from swingstrike.runtime import topics
-from swingstrike.tools.bench_loop import REPO, _free_port
+from swingstrike.tools.bench.loop import _free_port
 
 #: % of one core at 25 fields/s (ARCHITECTURE.md); "other" is every process not named.
 BUDGET_PERCENT = {"total": 50.0, "sim_stand": 15.0, "recorder": 8.0, "other": 5.0}
@@ -53,7 +54,7 @@ def _say(text: str) -> None:
 
 def stand_launch(out: Path, port: int, *, template: Path | None = None) -> Path:
     """A copy of the default launch file on its own hub ``port``."""
-    text = (template or REPO / "launch.toml").read_text()
+    text = (template or default_launch()).read_text()
     text, n = re.subn(r'hub = "tcp/127\.0\.0\.1:\d+"', f'hub = "tcp/127.0.0.1:{port}"', text)
     if n != 1:
         raise RuntimeError("launch.toml: no [bus] hub on loopback to move to a free port")
@@ -122,7 +123,7 @@ def run_stand(launch: Path, log_dir: Path, *, seconds: float | None, warmup_s: f
     t0 = time.monotonic()
     started_ns = time.monotonic_ns()
     with out_path.open("wb") as out:
-        proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, cwd=REPO)
+        proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT)
         a: dict | None = None
         ta = tb = t0
         b: dict = {}
@@ -351,7 +352,7 @@ def cpu_table(results: dict[str, Any]) -> str:
 def measure_budget(rate_hz: float, seconds: float, tmp: Path) -> dict[str, Any]:
     """One run of the default stand at ``rate_hz`` fields/s (recorder on), then the zenoh
     floor at the same rate."""
-    from swingstrike.tools.bench_zenoh import measure
+    from swingstrike.tools.bench.floor import measure
 
     port = _free_port()
     launch = stand_launch(tmp, port)
@@ -404,7 +405,7 @@ def planner_burst(seconds: float, cores: list[int]) -> int:
     Returns the number of plans searched."""
     from swingstrike.arm.puma560 import Puma560
     from swingstrike.arm.stand_arm import ready_configuration
-    from swingstrike.planning.bench import random_models
+    from swingstrike.tools.bench.planning import random_models
     from swingstrike.planning.geometry import StandGeometry
     from swingstrike.planning.planner import PlannerConfig, StrikePlanner
 
@@ -451,7 +452,7 @@ def bench_isolation(quick: bool = False) -> dict[str, Any]:
             if t >= start_at and not burst:
                 marks["busy"] = time.monotonic_ns()
                 burst.append(subprocess.Popen(
-                    [sys.executable, "-m", "swingstrike.tools.bench_realtime", "planner-burst",
+                    [sys.executable, "-m", "swingstrike.tools.bench.realtime", "planner-burst",
                      str(half), ",".join(map(str, cores))], stdout=subprocess.PIPE, text=True))
 
         _say(f"the stand for {2 * half + 6:g} s: planner idle, then its heaviest search "
@@ -529,7 +530,7 @@ def main(argv: list[str] | None = None) -> int:
         cores = [int(c) for c in argv[2].split(",") if c] if len(argv) > 2 else []
         print(planner_burst(float(argv[1]), cores), flush=True)
         return 0
-    print("usage: python -m swingstrike.tools.bench_realtime planner-burst SECONDS CORES",
+    print("usage: python -m swingstrike.tools.bench.realtime planner-burst SECONDS CORES",
           file=sys.stderr)
     return 2
 

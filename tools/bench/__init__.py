@@ -19,7 +19,7 @@ from rich.table import Table
 
 
 def _stage_floor(quick: bool) -> dict[str, Any]:
-    from swingstrike.tools.bench_zenoh import bench_floor
+    from swingstrike.tools.bench.floor import bench_floor
 
     return bench_floor(count=150 if quick else 400)
 
@@ -38,7 +38,7 @@ def _load_stages() -> None:
     """Import the stage providers that exist; a missing part is reported, not fatal."""
     import importlib
 
-    for mod in ("swingstrike.tools.bench_stages",):
+    for mod in ("swingstrike.tools.bench.stages",):
         try:
             importlib.import_module(mod)
         except ImportError as exc:

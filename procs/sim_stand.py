@@ -39,17 +39,17 @@ import zenoh
 from swingstrike.arm.stand_arm import ready_configuration
 from swingstrike.arm.kernels import warm_up as warm_up_servo
 from swingstrike.arm.controller import ArmController, ControllerConfig
-from swingstrike.arm.puma560 import Puma560
 from swingstrike.arm.stand_arm import load_arm
 from swingstrike.arm.puma560 import RacketState as ArmRacket
 from swingstrike.sim.racket import RacketState
 from swingstrike.msgs import ArmSetpoint, ArmState, ExperimentCommand, Frame, FrameHeader, SimTruth
-from swingstrike.wire import trial_start_ns
+from swingstrike.wire import OPERATION_NAMES, trial_start_ns
 from swingstrike.msgs.planning_pb2 import Operation
 from swingstrike.runtime import topics
 from swingstrike.runtime.node import Node
 from swingstrike.runtime.params import Param, ParamSpec
 from swingstrike.runtime.process import process_main
+from swingstrike.resources import default_stand
 from swingstrike.sim import WORLD_LATE_S, WORLD_VOID_S
 from swingstrike.sim.camera import Camera, CameraConfig
 from swingstrike.sim.config import StandConfig, load_stand_config
@@ -90,15 +90,13 @@ PARAMS = ParamSpec(
           "clock (capped at the arm's command latency), s", ge=0.0, le=1.0),
 )
 
-OPERATIONS = {Operation.OPERATION_TARGET: "target", Operation.OPERATION_BALL: "ball",
-              Operation.OPERATION_COMBO: "combo", Operation.OPERATION_UNKNOWN: "free"}
+# what the stand hangs for each operation: the paper's three, and "free" (no operation)
+OPERATIONS = {**OPERATION_NAMES, Operation.OPERATION_UNKNOWN: "free"}
 
 
 def camera_config(stand_path: Path | None, overrides: dict[str, Any] | None = None) -> CameraConfig:
     """CameraConfig from the stand file's [camera] table (keys the camera knows) + overrides."""
-    from swingstrike.sim import config as sim_config
-
-    path = stand_path or Path(sim_config.__file__).resolve().parents[1] / "data" / "stand.toml"
+    path = stand_path or default_stand()
     table = tomllib.loads(path.read_text()).get("camera", {})
     known = {f.name for f in fields(CameraConfig)}
     values = {k: (tuple(v) if isinstance(v, list) else v) for k, v in table.items() if k in known}

@@ -1,0 +1,1 @@
+"""Fake processes for the runtime tests (python -m fakes.NAME with tests/ on PYTHONPATH)."""
