@@ -1,16 +1,17 @@
-"""Grabber reader: owns the camera, stamps each field at exposure, publishes it.
+"""Grabber reader: owns the camera source, stamps each field at exposure, publishes it.
 
-Fields go out on ss/camera/NAME/frames as swingstrike.Frame through zenoh shared memory,
-with a sequence number (+1 per field read, so gaps are drops) and the count of fields it
-dropped. The first ``background_frames`` fields (taken before the experiment, with the
-balls away) make the background image, served on the queryable ss/camera/NAME/background
-and saved beside the run's log so a restarted grabber serves the same one; a stored
-``background_image`` can be given instead.
+The source is a plug-in (swingstrike.grabber.sources: the simulated stand's camera cable,
+or an OpenCV device, video file or image folder), chosen by ``source``. Fields go out on
+ss/camera/NAME/frames as swingstrike.Frame through zenoh shared memory, with a sequence
+number (+1 per field read, so gaps are drops) and the count of fields it dropped. The
+first ``background_frames`` fields (taken before the experiment, with the balls away) make
+the background image (swingstrike.grabber.background), served on the queryable
+ss/camera/NAME/background and saved beside the run's log so a restarted grabber serves the
+same one; a stored ``background_image`` can be given instead.
 
 Cost: a field is 94.5 KB (350 x 270). The published Frame is serialised as its header and
-encoding followed by the pixel bytes (``frame_payload``: the same bytes SerializeToString
-gives), so the pixels are copied once into the payload instead of into an array's bytes,
-a new Frame and its serialisation in turn.
+encoding followed by the pixel bytes (``swingstrike.wire.frame_payload``: the same bytes
+SerializeToString gives), so the pixels are copied once, into the payload.
 
 params: camera ("cam0"), source ("sim" | "opencv"), width, height (0 = take the first
 field's size), background_frames (8), background_image (path), and for opencv: device,
@@ -30,14 +31,16 @@ import cv2
 import numpy as np
 import zenoh
 
-from swingstrike.grabber.sources import OpenCVSource, OpenCVSourceConfig, SourceError, to_mono8
+from swingstrike.grabber.background import BackgroundCapture
+from swingstrike.grabber.sources import (CameraSource, OpenCVSource, OpenCVSourceConfig,
+                                         SimCableSource, SourceError, to_mono8)
 from swingstrike.msgs import Frame, FrameHeader
 from swingstrike.runtime import topics
 from swingstrike.runtime.bus import encoding_of
 from swingstrike.runtime.node import Node
 from swingstrike.runtime.params import Param, ParamSpec, field_default
 from swingstrike.runtime.process import process_main
-from swingstrike.wire import varint
+from swingstrike.wire import frame_payload
 
 SOURCES = ("sim", "opencv")
 
@@ -71,17 +74,32 @@ PARAMS = ParamSpec(
           "forever)", ge=-1, le=1_000_000),
 )
 
-_FRAME_DATA_TAG = b"\x1a"   # Frame.data: field 3, wire type 2 (length-delimited)
+
+def _stored_background(node: Node, stored: str | None, saved: Path) -> np.ndarray | None:
+    """The background given (``stored``) or saved by an earlier grabber of this run."""
+    for candidate in ([Path(stored)] if stored else []) + [saved]:
+        if candidate.is_file():
+            img = cv2.imread(str(candidate), cv2.IMREAD_GRAYSCALE)
+            if img is None:
+                raise ValueError(f"background image {candidate} is unreadable")
+            node.log("info", f"background from {candidate}")
+            return img
+        if stored and candidate == Path(stored):
+            raise FileNotFoundError(f"background image {stored} not found")
+    return None
 
 
-def frame_payload(header: FrameHeader, encoding: str, pixels: bytes | memoryview) -> bytes:
-    """The serialised swingstrike.Frame(header, encoding, data=pixels), byte for byte what
-    ``Frame.SerializeToString()`` gives (fields in number order, data last), without
-    copying the pixels into a message first."""
-    head = Frame(header=header, encoding=encoding).SerializeToString()
-    if not len(pixels):
-        return head                    # proto3 leaves an empty bytes field out
-    return b"".join((head, _FRAME_DATA_TAG, varint(len(pixels)), pixels))
+def open_source(node: Node, params: dict[str, Any], deliver: Any) -> CameraSource:
+    """The source ``params["source"]`` names, delivering to ``deliver``."""
+    if params["source"] == "sim":
+        def count_drops(n: int) -> None:
+            node.extra_dropped += n
+
+        return SimCableSource(topics.SIM_CAMERA.format(camera=params["camera"]), deliver,
+                              node.subscribe, count_drops)
+    cfg = OpenCVSourceConfig(**{k: (str(v) if k == "device" else v) for k, v in params.items()
+                                if k in OpenCVSourceConfig.__dataclass_fields__})
+    return OpenCVSource(cfg, deliver, node.log)
 
 
 class Grabber:
@@ -94,59 +112,28 @@ class Grabber:
         self.source_name = params["source"]
         self.width = params["width"]
         self.height = params["height"]
-        self.background_frames = params["background_frames"]
         self.seq = 0
         self.rejected_frames = 0
         self._lock = threading.Lock()
-        self._bg_stack: list[np.ndarray] = []
-        self.background: np.ndarray | None = None
         self._bg_path = Path(node.run_dir) / f"{node.run_id}-background-{self.camera}.png"
-        stored = params["background_image"]
-        for candidate in ([Path(stored)] if stored else []) + [self._bg_path]:
-            if candidate.is_file():
-                img = cv2.imread(str(candidate), cv2.IMREAD_GRAYSCALE)
-                if img is None:
-                    raise ValueError(f"background image {candidate} is unreadable")
-                self.background = img
-                node.log("info", f"background from {candidate}")
-                break
-            if stored and candidate == Path(stored):
-                raise FileNotFoundError(f"background image {stored} not found")
+        self.background = BackgroundCapture(
+            params["background_frames"],
+            _stored_background(node, params["background_image"], self._bg_path))
         self.pub = node.publisher(topics.FRAMES.format(camera=self.camera), Frame, shm=True,
                                   priority=zenoh.Priority.INTERACTIVE_HIGH, express=True)
         self._queryable = node.session.declare_queryable(
             topics.BACKGROUND.format(camera=self.camera), self._on_background_query)
-        self.source: OpenCVSource | None = None
-        if self.source_name == "sim":
-            self._sim_seq: int | None = None
-            node.subscribe(topics.SIM_CAMERA.format(camera=self.camera), Frame, self._on_sim,
-                           keep="latest")
-        else:
-            cfg = OpenCVSourceConfig(**{k: (str(v) if k == "device" else v)
-                                        for k, v in params.items()
-                                        if k in OpenCVSourceConfig.__dataclass_fields__})
-            self.source = OpenCVSource(cfg, self.deliver, node.log)
-            self.source.start()
+        self.source = open_source(node, params, self.deliver)
+        self.source.start()
         node.every(0.5, self._update_status)
 
     def _update_status(self) -> None:
-        if self.source is not None and self.source.status not in ("ok", "starting"):
+        if self.source.status not in ("ok", "starting"):
             self.node.status = self.source.status
         elif self.rejected_frames and self.node.status.startswith("bad frames"):
             pass
         else:
-            self.node.status = "ok" if self.background is not None else "capturing background"
-
-    def _on_sim(self, frame: Frame) -> None:
-        h = frame.header
-        if self._sim_seq is not None and h.seq > self._sim_seq + 1:
-            self.node.extra_dropped += h.seq - self._sim_seq - 1
-        self._sim_seq = h.seq
-        if frame.encoding != "mono8" or len(frame.data) != h.width * h.height or h.width == 0:
-            raise ValueError(f"sim camera field {h.seq}: {len(frame.data)} bytes for "
-                             f"{h.width}x{h.height} {frame.encoding!r}")
-        img = np.frombuffer(frame.data, dtype=np.uint8).reshape(h.height, h.width)
-        self.deliver(img, h.exposure_ns)
+            self.node.status = "ok" if self.background.done else "capturing background"
 
     @staticmethod
     def _pixels(grey: np.ndarray) -> memoryview | bytes:
@@ -170,19 +157,9 @@ class Grabber:
                 self.node.status = f"bad frames: {exc}"
                 self.node.reject(f"camera {self.camera}", str(exc))
                 return
-            is_bg = self.background is None
-            if is_bg:
-                self._bg_stack.append(grey.copy())
-                if len(self._bg_stack) >= max(1, self.background_frames):
-                    self.background = np.median(np.stack(self._bg_stack), axis=0).astype(np.uint8)
-                    self._bg_stack.clear()
-                    try:
-                        self._bg_path.parent.mkdir(parents=True, exist_ok=True)
-                        cv2.imwrite(str(self._bg_path), self.background)
-                    except OSError as exc:
-                        self.node.log("warning", f"could not save the background: {exc}")
-                    self.node.log("info", f"background captured from "
-                                          f"{self.background_frames} fields")
+            is_bg = not self.background.done
+            if is_bg and self.background.add(grey):
+                self._save_background()
             header = FrameHeader(seq=self.seq, exposure_ns=exposure_ns,
                                  published_ns=time.monotonic_ns(), camera=self.camera,
                                  source=self.source_name, width=self.width, height=self.height,
@@ -191,8 +168,16 @@ class Grabber:
             self.pub.put_bytes(frame_payload(header, "mono8", self._pixels(grey)), exposure_ns)
             self.node.note_processing(time.monotonic_ns() - t0, exposure_ns)
 
+    def _save_background(self) -> None:
+        try:
+            self._bg_path.parent.mkdir(parents=True, exist_ok=True)
+            cv2.imwrite(str(self._bg_path), self.background.image)
+        except OSError as exc:
+            self.node.log("warning", f"could not save the background: {exc}")
+        self.node.log("info", f"background captured from {self.background.n_fields} fields")
+
     def _on_background_query(self, query: zenoh.Query) -> None:
-        bg = self.background
+        bg = self.background.image
         if bg is None:
             query.reply_err("background not captured yet")
             return
@@ -202,8 +187,7 @@ class Grabber:
         query.reply(query.key_expr, msg.SerializeToString(), encoding=encoding_of(Frame))
 
     def close(self) -> None:
-        if self.source is not None:
-            self.source.close()
+        self.source.close()
         self._queryable.undeclare()
 
 

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import sys
 import time
-from collections import deque
 from typing import Any
 
 import numpy as np
@@ -38,6 +37,7 @@ from swingstrike.vision.kernels import warm_up as warm_up_kernels
 from swingstrike.vision.config import TrackerConfig
 from swingstrike.vision.results import FrameError, NoBackgroundError
 from swingstrike.runtime.trial import TrialGate
+from swingstrike.vision.estimator_models import EstimatorModels
 from swingstrike.vision.tracker import Tracker
 from swingstrike.wire import (
     annotations_bytes,
@@ -84,9 +84,7 @@ class TrackerProcess:
         self.maps: list[PseudoMap] | None = None
         self._cal_path = params["calibration"] or default_calibration()
         self.models: dict[int, Any] = {}                 # the models used for this field
-        self.history: dict[int, deque] = {}               # recent models per ball
-        self._last_exposure_ns: int | None = None
-        self._period_ns = 40_000_000
+        self.history: EstimatorModels = EstimatorModels()   # the recent ones per ball
         self.obs_pub = node.publisher(topics.OBSERVATIONS, BallObservations,
                                       priority=zenoh.Priority.INTERACTIVE_HIGH, express=True)
         self.ann_pub = node.publisher(topics.ANNOTATIONS.format(camera=self.camera),
@@ -141,32 +139,14 @@ class TrackerProcess:
     def on_command(self, cmd: ExperimentCommand) -> None:
         if self.gate.reset(cmd):       # a new trial: the balls are somewhere else
             self.tracker.reset()
-            self.models.clear()
+            self.models = {}
             self.history.clear()
 
     def on_motion(self, est: MotionEstimate) -> None:
         if not self.gate.admits(est.t_ns):
             return
         for m in est.models:
-            self.history.setdefault(m.ball, deque(maxlen=8)).append((est.t_ns, model_from_msg(m)))
-
-    def _select_models(self, exposure_ns: int) -> None:
-        """For this field, each ball's newest model from measurements at least 1.5 field
-        periods older than its exposure (the model of two fields ago).
-
-        Not simply the newest to arrive: which model has arrived when a field is processed
-        is a race between processes, and a replay must place the same windows as the run.
-        """
-        if self._last_exposure_ns is not None and exposure_ns > self._last_exposure_ns:
-            self._period_ns = exposure_ns - self._last_exposure_ns
-        self._last_exposure_ns = exposure_ns
-        limit = exposure_ns - int(1.5 * self._period_ns)
-        self.models.clear()
-        for ball, hist in self.history.items():
-            for t_ns, model in reversed(hist):
-                if t_ns <= limit:
-                    self.models[ball] = model
-                    break
+            self.history.add(est.t_ns, m.ball, model_from_msg(m))
 
     def predict(self, ball: int, t_s: float) -> tuple[float, float] | None:
         """The estimator's model of ``ball`` at ``t_s``, as a pixel (None: no model)."""
@@ -190,7 +170,7 @@ class TrackerProcess:
             return                                  # the balls are being re-hung: no trial
         img = frame_pixels(frame)
         h = frame.header
-        self._select_models(h.exposure_ns)
+        self.models = self.history.for_field(h.exposure_ns)   # the model of two fields ago
         t0 = time.perf_counter_ns()
         try:
             result = self.tracker.process(img, h.exposure_ns * 1e-9,

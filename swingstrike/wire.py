@@ -15,7 +15,7 @@ from foxglove_schemas_protobuf.TextAnnotation_pb2 import TextAnnotation
 from google.protobuf.timestamp_pb2 import Timestamp
 
 from swingstrike.estimation.model import KINDS, MotionModel
-from swingstrike.msgs import BallObservations, ExperimentCommand, Frame
+from swingstrike.msgs import BallObservations, ExperimentCommand, Frame, FrameHeader
 from swingstrike.msgs import estimation_pb2 as est
 from swingstrike.msgs.planning_pb2 import Operation
 from swingstrike.msgs.vision_pb2 import TrackMode
@@ -178,6 +178,19 @@ def varint(value: int) -> bytes:
         value >>= 7
     out.append(value)
     return bytes(out)
+
+
+_FRAME_DATA_TAG = b"\x1a"   # Frame.data: field 3, wire type 2 (length-delimited)
+
+
+def frame_payload(header: FrameHeader, encoding: str, pixels: bytes | memoryview) -> bytes:
+    """The serialised swingstrike.Frame(header, encoding, data=pixels), byte for byte what
+    ``Frame.SerializeToString()`` gives (fields in number order, data last), without
+    copying the pixels into a message first."""
+    head = Frame(header=header, encoding=encoding).SerializeToString()
+    if not len(pixels):
+        return head                    # proto3 leaves an empty bytes field out
+    return b"".join((head, _FRAME_DATA_TAG, varint(len(pixels)), pixels))
 
 
 def _length_delimited(tag: bytes, payload: bytes) -> bytes:

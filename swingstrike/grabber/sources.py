@@ -1,7 +1,14 @@
-"""Frame sources: one small interface, implemented by the sim camera and by OpenCV.
+"""Camera sources: one small interface (``CameraSource``), a plug-in per kind of camera.
 
-A source delivers 8-bit grey fields with their exposure time (monotonic ns). The grabber
-process owns exactly one source, chosen in launch.toml (``params.source``).
+A source delivers fields (uint8 images: grey, BGR or BGRA) with their exposure time
+(monotonic ns) to the ``deliver`` callback it was given, from whatever thread it reads
+them on. The grabber process owns exactly one, chosen in launch.toml (``params.source``):
+
+- ``"sim"``: ``SimCableSource``, the simulated stand's camera cable (ss/sim/camera/NAME);
+- ``"opencv"``: ``OpenCVSource``, a device, a video file or a folder of images.
+
+The grabber validates, stamps and publishes what a source delivers; the tracker downstream
+is the same whatever the source.
 """
 
 from __future__ import annotations
@@ -11,12 +18,31 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
 
 import cv2
 import numpy as np
 
+from swingstrike.msgs import Frame
+
 Deliver = Callable[[np.ndarray, int], None]
 Report = Callable[[str, str], None]   # (level, text)
+
+
+@runtime_checkable
+class CameraSource(Protocol):
+    """What the grabber reads fields from.
+
+    ``start()`` begins delivering (fields go to the ``deliver`` callback the source was made
+    with, each with its exposure time in monotonic ns); ``close()`` stops it; ``status`` is
+    "starting", "ok", or what is wrong, in words, for the status table.
+    """
+
+    status: str
+
+    def start(self) -> None: ...
+
+    def close(self) -> None: ...
 
 
 class SourceError(RuntimeError):
@@ -38,6 +64,43 @@ def to_mono8(image: np.ndarray) -> np.ndarray:
     if image.ndim == 3 and image.shape[2] == 1:
         return image[:, :, 0]
     raise ValueError(f"frame shape {image.shape} is not an image")
+
+
+class SimCableSource:
+    """``source = "sim"``: the fields the simulated stand renders, on its camera cable.
+
+    ``subscribe(key, cls, handler, keep=...)`` is the grabber node's subscription (the
+    newest field only: a late grabber skips to it); ``count_drops(n)`` is told of the
+    fields the cable's sequence numbers say were skipped. A field that is not a mono8
+    image of its stated size is a ValueError (the node counts it as rejected).
+    """
+
+    def __init__(self, key: str, deliver: Deliver, subscribe: Callable[..., Any],
+                 count_drops: Callable[[int], None]) -> None:
+        self.key = key
+        self.status = "starting"
+        self._deliver = deliver
+        self._subscribe = subscribe
+        self._count_drops = count_drops
+        self._seq: int | None = None
+
+    def start(self) -> None:
+        self._subscribe(self.key, Frame, self.on_field, keep="latest")
+
+    def close(self) -> None:
+        pass
+
+    def on_field(self, frame: Frame) -> None:
+        h = frame.header
+        if self._seq is not None and h.seq > self._seq + 1:
+            self._count_drops(h.seq - self._seq - 1)
+        self._seq = h.seq
+        if frame.encoding != "mono8" or len(frame.data) != h.width * h.height or h.width == 0:
+            raise ValueError(f"sim camera field {h.seq}: {len(frame.data)} bytes for "
+                             f"{h.width}x{h.height} {frame.encoding!r}")
+        self.status = "ok"
+        self._deliver(np.frombuffer(frame.data, dtype=np.uint8).reshape(h.height, h.width),
+                      h.exposure_ns)
 
 
 @dataclass(frozen=True)

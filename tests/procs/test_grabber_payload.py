@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from swingstrike.msgs import Frame, FrameHeader
-from swingstrike.procs.grabber import Grabber, frame_payload
+from swingstrike.procs.grabber import Grabber
+from swingstrike.wire import frame_payload
 
 
 @pytest.mark.parametrize("n_bytes", [0, 1, 127, 128, 16383, 16384, 350 * 270, 2 ** 21 + 3])
