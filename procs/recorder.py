@@ -14,7 +14,7 @@ truncates or overwrites a file: it creates its file exclusively, ``<run-id>.mcap
 does not exist yet, else the first free ``<run-id>.N.mcap`` (N = 1, 2, ...), so what the
 killed recorder wrote stays. The segment index is in the file's ``swingstrike`` metadata
 (``segment``). The log tools read all segments of a run as one log, in log-time order
-(``swingstrike.tools.logs.find_segments`` / ``scan_log``).
+(``swingstrike.logs.segments.find_segments`` / ``swingstrike.logs.reader.scan_log``).
 
 Each camera field's pixels are written once. With ``images = "raw"`` (the default) a
 field on ss/camera/NAME/frames (swingstrike.Frame, mono8) is written as two messages with
@@ -25,7 +25,7 @@ the same log_time and publish_time, in this order:
 2. ss/camera/NAME/frames: the swingstrike.Frame with its header and encoding but an empty
    ``data`` (header-only).
 
-The log-reading side (``swingstrike.tools.logs.restore_frames``, used by replay,
+The log-reading side (``swingstrike.logs.frames.FrameRestorer``, used by replay,
 ``--replace`` and ``log render``) puts the image's pixels back into the frame, which gives
 the grabber's Frame byte for byte. The simulated stand's camera cable
 (ss/sim/camera/NAME, a swingstrike.Frame) carries the same pixels as the grabber's frames,
@@ -66,7 +66,7 @@ from swingstrike.runtime.params import Param, ParamSpec
 from swingstrike.runtime import topics
 from swingstrike.runtime.node import Node
 from swingstrike.runtime.process import process_main
-from swingstrike.tools.logs import segment_path
+from swingstrike.logs.segments import segment_path
 
 COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                "none": CompressionType.NONE}
@@ -171,7 +171,7 @@ class Recorder:
     def for_run(cls, run_dir: str | Path, run_id: str, *, metadata: dict[str, str] | None = None,
                 **options: Any) -> Recorder:
         """A recorder on the run's first free segment file: ``<run-id>.mcap``, else
-        ``<run-id>.1.mcap``, ``<run-id>.2.mcap``, ... (swingstrike.tools.logs.segment_path).
+        ``<run-id>.1.mcap``, ``<run-id>.2.mcap``, ... (swingstrike.logs.segments.segment_path).
 
         Each candidate is created exclusively, so two recorders never share a file and an
         existing one is never opened for writing. ``metadata`` gets ``run_id`` and

@@ -100,7 +100,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 def _cmd_log_info(args: argparse.Namespace) -> int:
     import os
 
-    from swingstrike.tools.logs import LogError, cmd_info, consoles, report_error
+    from swingstrike.logs.segments import LogError
+    from swingstrike.tools.logs import cmd_info, consoles, report_error
 
     console, err = consoles()
     try:
@@ -113,7 +114,8 @@ def _cmd_log_info(args: argparse.Namespace) -> int:
 
 
 def _cmd_log_recover(args: argparse.Namespace) -> int:
-    from swingstrike.tools.logs import LogError, cmd_recover, consoles, report_error
+    from swingstrike.logs.segments import LogError
+    from swingstrike.tools.logs import cmd_recover, consoles, report_error
 
     console, err = consoles()
     try:
@@ -123,7 +125,8 @@ def _cmd_log_recover(args: argparse.Namespace) -> int:
 
 
 def _cmd_log_render(args: argparse.Namespace) -> int:
-    from swingstrike.tools.logs import LogError, consoles, report_error, resolve_log
+    from swingstrike.logs.segments import LogError, resolve_log
+    from swingstrike.tools.logs import consoles, report_error
     from swingstrike.tools.render_log import cmd_render
 
     console, err = consoles()
@@ -136,7 +139,8 @@ def _cmd_log_render(args: argparse.Namespace) -> int:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from swingstrike.tools.logs import LogError, consoles, find_segments, report_error
+    from swingstrike.logs.segments import LogError, find_segments
+    from swingstrike.tools.logs import consoles, report_error
     from swingstrike.tools.replay import ReplayError, ReplayOptions, Selection, run_replay
 
     console, err = consoles()

@@ -10,8 +10,11 @@ import cv2
 import numpy as np
 from rich.console import Console
 
-from swingstrike.tools.logs import (LogError, LogScan, SchemaDecoder, image_topic_for, iter_ordered,
-                                   iter_restored, scan_log)
+from swingstrike.logs.decoding import SchemaDecoder
+from swingstrike.logs.frames import image_topic_for, iter_restored
+from swingstrike.logs.merged import iter_ordered, scan_log
+from swingstrike.logs.reader import LogScan
+from swingstrike.logs.segments import LogError
 
 FRAME_SCHEMA = "swingstrike.Frame"
 ANNOTATIONS_SCHEMA = "foxglove.ImageAnnotations"

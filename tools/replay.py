@@ -27,7 +27,10 @@ from google.protobuf.message import DecodeError
 from rich.console import Console
 
 from swingstrike.runtime import topics as keys
-from swingstrike.tools.logs import FrameRestorer, LogError, LogScan, iter_restored, scan_log
+from swingstrike.logs.frames import FrameRestorer, iter_restored
+from swingstrike.logs.merged import scan_log
+from swingstrike.logs.reader import LogScan
+from swingstrike.logs.segments import LogError
 
 if TYPE_CHECKING:
     import zenoh

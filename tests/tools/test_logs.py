@@ -19,7 +19,10 @@ from mcap_protobuf.decoder import DecoderFactory
 from swingstrike.msgs import Frame, Probe
 from swingstrike.runtime.bus import TypedPublisher, open_session
 from swingstrike.runtime.config import load_launch
-from swingstrike.tools.logs import LogError, iter_decoded, log_info, recover, scan_log
+from swingstrike.logs.info import log_info
+from swingstrike.logs.merged import iter_decoded, scan_log
+from swingstrike.logs.recovery import recover
+from swingstrike.logs.segments import LogError
 
 from conftest import REPO, launch_file
 
@@ -73,7 +76,7 @@ def test_file_schema_decoder_agrees_with_stock_decoder(stand_log: Path) -> None:
         assert m2.SerializeToString(deterministic=True) == m1.SerializeToString(deterministic=True)
         assert MessageToDict(m2) == MessageToDict(m1)
     # the built classes are not the generated ones, and nothing of swingstrike.msgs is needed
-    code = ("import sys; from swingstrike.tools.logs import iter_decoded; "
+    code = ("import sys; from swingstrike.logs.merged import iter_decoded; "
             f"n = sum(1 for _ in iter_decoded({str(stand_log)!r})); "
             "print(n, 'swingstrike.msgs' in sys.modules)")
     res = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True,

@@ -117,7 +117,7 @@ def test_a_frame_whose_image_is_missing_is_reported(tmp_path: Path, tools) -> No
     got = [m.data for m in source.messages()]
     assert got == [frame.SerializeToString(), header_only.SerializeToString()]
     assert source.restorer.unrestored == 1
-    from swingstrike.tools.logs import LogError
+    from swingstrike.logs.segments import LogError
     with pytest.raises(LogError, match="header-only and its pixels are not in ss/camera/cam0/image"):
         render(log, index=1)
 

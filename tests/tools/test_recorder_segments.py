@@ -16,9 +16,12 @@ from rich.console import Console
 
 from swingstrike.msgs import Heartbeat, Probe
 from swingstrike.procs.recorder import Recorder, SampleRecorder
-from swingstrike.tools.logs import (LogError, find_segments, iter_ordered, iter_restored,
-                                    log_info, print_info, resolve_log, scan_file, scan_log,
-                                    segment_path)
+from swingstrike.logs.frames import iter_restored
+from swingstrike.logs.info import log_info
+from swingstrike.logs.merged import iter_ordered, scan_log
+from swingstrike.logs.reader import scan_file
+from swingstrike.logs.segments import LogError, find_segments, resolve_log, segment_path
+from swingstrike.tools.logs import print_info
 from swingstrike.tools.replay import ReplaySource, Selection, iter_log
 
 from conftest import REPO, client, launch_file

@@ -14,7 +14,7 @@ from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 from mcap.writer import CompressionType, Writer
 
 from swingstrike.msgs import Probe, file_descriptor_set
-from swingstrike.tools.logs import iter_ordered, scan_log
+from swingstrike.logs.merged import iter_ordered, scan_log
 from swingstrike.tools.replay import (LoggedMessage, Replayer, Selection, is_system_topic,
                                       iter_log)
 

@@ -18,7 +18,7 @@ from swingstrike.procs.recorder import Recorder
 from swingstrike.runtime import topics
 from swingstrike.runtime.bus import open_session
 from swingstrike.runtime.config import BusConfig
-from swingstrike.tools.logs import LogError
+from swingstrike.logs.segments import LogError
 from swingstrike.tools.replay import (HELD_ACTUATOR, ReplaySource, Selection, find_live_arm_driver,
                                       is_actuator_topic, iter_log, topic_matches)
 
