@@ -1,7 +1,8 @@
 """Grabber reader: owns the camera source, stamps each field at exposure, publishes it.
 
 The source is a plug-in (swingstrike.grabber.sources: the simulated stand's camera cable,
-or an OpenCV device, video file or image folder), chosen by ``source``. Fields go out on
+an OpenCV device, video file or image folder; swingstrike.grabber.log_source: the fields
+of a recorded log), chosen by ``source``. Fields go out on
 ss/camera/NAME/frames as swingstrike.Frame through zenoh shared memory, with a sequence
 number (+1 per field read, so gaps are drops) and the count of fields it dropped. The
 first ``background_frames`` fields (taken before the experiment, with the balls away) make
@@ -13,10 +14,10 @@ Cost: a field is 94.5 KB (350 x 270). The published Frame is serialised as its h
 encoding followed by the pixel bytes (``swingstrike.wire.frame_payload``: the same bytes
 SerializeToString gives), so the pixels are copied once, into the payload.
 
-params: camera ("cam0"), source ("sim" | "opencv"), width, height (0 = take the first
-field's size), background_frames (8), background_image (path), and for opencv: device,
-rate_hz, exposure_s, loop, retry_s, max_retries; declared with their ranges in ``PARAMS``
-(docs/params.md).
+params: camera ("cam0"), source ("sim" | "opencv" | "log"), width, height (0 = take the
+first field's size), background_frames (8), background_image (path); for opencv: device,
+rate_hz, exposure_s, loop, retry_s, max_retries; for log: log (path), log_speed, loop;
+declared with their ranges in ``PARAMS`` (docs/params.md).
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ from swingstrike.runtime.params import Param, ParamSpec, field_default
 from swingstrike.runtime.process import process_main
 from swingstrike.wire import frame_payload
 
-SOURCES = ("sim", "opencv")
+SOURCES = ("sim", "opencv", "log")
 
 
 def _opencv_default(name: str) -> object:
@@ -52,8 +53,8 @@ def _opencv_default(name: str) -> object:
 PARAMS = ParamSpec(
     "grabber",
     Param("camera", str, "cam0", "camera name (topics ss/camera/NAME/...)"),
-    Param("source", str, "sim", "the simulated stand's camera cable, or an OpenCV device, "
-          "video file or image folder", choices=SOURCES),
+    Param("source", str, "sim", "the simulated stand's camera cable, an OpenCV device, "
+          "video file or image folder, or the fields of a recorded log", choices=SOURCES),
     Param("width", int, 0, "expected field width (0: the first field's), px", ge=0, le=16384),
     Param("height", int, 0, "expected field height (0: the first field's), px", ge=0, le=16384),
     Param("background_frames", int, 8, "fields whose median is the background (0 counts "
@@ -66,12 +67,17 @@ PARAMS = ParamSpec(
           "the device's timing or the file's fps), Hz", ge=0.0, le=10000.0),
     Param("exposure_s", float, _opencv_default("exposure_s"), "opencv: exposure time, "
           "subtracted to stamp its middle, s", ge=0.0, le=1.0),
-    Param("loop", bool, _opencv_default("loop"), "opencv: replay a file or folder from its "
-          "start when it ends"),
+    Param("loop", bool, _opencv_default("loop"), "opencv, log: play a file, folder or log "
+          "from its start when it ends"),
     Param("retry_s", float, _opencv_default("retry_s"), "opencv: reopen a lost device after "
           "this long, s", gt=0.0, le=3600.0),
     Param("max_retries", int, _opencv_default("max_retries"), "opencv: reopen attempts (-1: "
           "forever)", ge=-1, le=1_000_000),
+    # source = "log" (swingstrike.grabber.log_source.LogSourceConfig; loop is shared)
+    Param("log", str, None, "log: the MCAP log (or any of its segments) whose camera fields "
+          "to play"),
+    Param("log_speed", float, 1.0, "log: play this many times faster than recorded",
+          gt=0.0, le=100.0),
 )
 
 
@@ -97,6 +103,14 @@ def open_source(node: Node, params: dict[str, Any], deliver: Any) -> CameraSourc
 
         return SimCableSource(topics.SIM_CAMERA.format(camera=params["camera"]), deliver,
                               node.subscribe, count_drops)
+    if params["source"] == "log":
+        from swingstrike.grabber.log_source import LogSource, LogSourceConfig
+
+        if not params["log"]:
+            raise SourceError("source = \"log\" needs grabber.log, the log to play")
+        return LogSource(LogSourceConfig(log=params["log"], camera=params["camera"],
+                                         speed=params["log_speed"], loop=params["loop"]),
+                         deliver, node.log)
     cfg = OpenCVSourceConfig(**{k: (str(v) if k == "device" else v) for k, v in params.items()
                                 if k in OpenCVSourceConfig.__dataclass_fields__})
     return OpenCVSource(cfg, deliver, node.log)

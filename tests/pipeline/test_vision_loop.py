@@ -14,7 +14,9 @@ import cv2
 import numpy as np
 import pytest
 
-from swingstrike.msgs import BallObservations, MotionEstimate, SimTruth
+from swingstrike.logs.frames import iter_restored
+from swingstrike.logs.merged import scan_log
+from swingstrike.msgs import BallObservations, Frame, MotionEstimate, SimTruth
 from swingstrike.procs.sim_stand import camera_config
 from swingstrike.sim.camera import Camera
 from swingstrike.sim.config import load_stand_config
@@ -116,3 +118,51 @@ def test_tracker_reads_a_video_file_through_the_opencv_source(tmp_path: Path,
     obs = [BallObservations.FromString(m.data) for m in log["ss/tracker/observations"]]
     both = [o for o in obs if sum(b.found for b in o.balls) == 2]
     assert len(both) > 60, f"{len(both)} of {len(obs)} fields with both balls"
+
+
+def test_the_tracker_runs_on_the_fields_of_a_recorded_log(tmp_path: Path,
+                                                         stand_factory) -> None:
+    """grabber source = "log": the fields of an earlier run, pixels and pace as recorded."""
+    first_dir, again_dir = tmp_path / "first", tmp_path / "again"
+    first_dir.mkdir()
+    again_dir.mkdir()
+    launch, _ = launch_file(first_dir, template=REPO / "launch.toml")
+    stand = stand_factory(launch, duration=4, args=(
+        "--only", "recorder", "sim_stand", "grabber",
+        "--set", 'sim_stand.operation="calibration"'))
+    assert stand.wait(90) == 0, stand.output
+    (tmp_path / "logs").rename(first_dir / "logs")           # the next run logs afresh
+    (recorded,) = sorted((first_dir / "logs").glob("*.mcap"))
+    restored = [Frame.FromString(m.data) for _, m in iter_restored(
+        scan_log(recorded), [cid for cid, ch in scan_log(recorded).channels.items()
+                             if ch.topic == "ss/camera/cam0/frames"])]
+    assert len(restored) > 80 and all(f.data for f in restored)
+
+    launch, _ = launch_file(again_dir, template=REPO / "launch.toml")
+    text = launch.read_text()
+    text = text.replace('params = { camera = "cam0", source = "sim", background_frames = 8 }',
+                        f'params = {{ camera = "cam0", source = "log", log = "{recorded}", '
+                        'background_frames = 8 }')
+    # the log plays from its first field once the grabber is up: the tracker goes first
+    grabber = re.search(r"\[process\.grabber\]\n(?:(?!\[).*\n)*", text)
+    assert grabber is not None
+    text = text.replace(grabber.group(0), "")
+    text = text.replace('[process.tracker]\n', '[process.tracker]\nwait_ready = true\n')
+    launch.write_text(text + "\n" + grabber.group(0))
+    played_s = (restored[-1].header.exposure_ns - restored[0].header.exposure_ns) * 1e-9
+    stand = stand_factory(launch, duration=played_s + 3.0,
+                          args=("--only", "recorder", "grabber", "tracker"))
+    assert stand.wait(120) == 0, stand.output
+    assert "log ended after" in stand.output
+    log = read_log(tmp_path / "logs")
+    again = [Frame.FromString(m.data) for m in log["ss/camera/cam0/frames"]]
+    # every recorded field again, in order (header-only in the new log: compare sizes and
+    # times), re-stamped at the recorded intervals on today's clock
+    assert len(again) == len(restored)
+    gaps = np.diff([f.header.exposure_ns for f in again])
+    want = np.diff([f.header.exposure_ns for f in restored])
+    np.testing.assert_allclose(gaps, want, atol=1e3)       # ns
+    assert again[0].header.exposure_ns > restored[-1].header.exposure_ns
+    obs = [BallObservations.FromString(m.data) for m in log["ss/tracker/observations"]]
+    both = [o for o in obs if sum(b.found for b in o.balls) == 2]
+    assert len(both) > 0.7 * len(restored), f"{len(both)} of {len(obs)} fields with both balls"

@@ -79,3 +79,25 @@ def test_the_background_copies_its_fields_and_a_stored_one_is_done_at_once() -> 
     stored = BackgroundCapture(8, image=np.zeros((2, 2), np.uint8))
     assert stored.done and stored.add(buf) is False
     assert BackgroundCapture(0).n_fields == 1
+
+
+def test_a_log_source_names_what_is_wrong_with_its_log(tmp_path: Any) -> None:
+    from mcap.writer import Writer
+
+    from swingstrike.grabber.log_source import LogSource, LogSourceConfig
+    from swingstrike.grabber.sources import SourceError
+
+    def make(path: Any, **kw: Any) -> LogSource:
+        return LogSource(LogSourceConfig(log=str(path), **kw), lambda *a: None, lambda *a: None)
+
+    with pytest.raises(SourceError, match="no such file"):
+        make(tmp_path / "missing.mcap")
+    empty = tmp_path / "empty.mcap"
+    with empty.open("wb") as f:
+        w = Writer(f)
+        w.start()
+        w.finish()
+    with pytest.raises(SourceError, match="no fields of camera cam0"):
+        make(empty)
+    with pytest.raises(SourceError, match="speed must be > 0"):
+        make(empty, speed=0.0)
