@@ -11,14 +11,13 @@ instead republishes a log's messages as they were, times and all.)
 
 from __future__ import annotations
 
-import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from swingstrike.grabber.sources import Deliver, Report, SourceError
+from swingstrike.grabber.sources import Deliver, Report, SourceError, ThreadedSource
 from swingstrike.msgs import Frame
 from swingstrike.runtime import topics
 
@@ -34,8 +33,10 @@ class LogSourceConfig:
     loop: bool = False
 
 
-class LogSource:
+class LogSource(ThreadedSource):
     """Plays the recorded fields of one camera (see the module docstring)."""
+
+    THREAD_NAME = "log-source"
 
     def __init__(self, config: LogSourceConfig, deliver: Deliver, report: Report) -> None:
         from swingstrike.logs.merged import scan_log
@@ -44,12 +45,8 @@ class LogSource:
 
         if not config.speed > 0:
             raise SourceError(f"log source: speed must be > 0, got {config.speed}")
+        super().__init__(deliver, report)
         self.config = config
-        self._deliver = deliver
-        self._report = report
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self.status = "starting"
         self.fields = 0
         topic = topics.FRAMES.format(camera=config.camera)
         try:
@@ -62,15 +59,6 @@ class LogSource:
         if not self._channels:
             raise SourceError(f"log source: {config.log} has no fields of camera "
                               f"{config.camera} ({topic})")
-
-    def start(self) -> None:
-        self._thread = threading.Thread(target=self._run, name="log-source", daemon=True)
-        self._thread.start()
-
-    def close(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(2.0)
 
     def _run(self) -> None:
         try:

@@ -121,18 +121,41 @@ class OpenCVSourceConfig:
     max_retries: int = -1
 
 
-class OpenCVSource:
-    """Reads frames with cv2.VideoCapture (device or file) or from an image folder."""
+class ThreadedSource:
+    """A source that reads on a thread of its own: ``_run`` (the subclass's) until ``_stop``
+    is set; ``close`` sets it and waits up to 2 s for the thread."""
 
-    IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm")
+    THREAD_NAME = "source"
 
-    def __init__(self, config: OpenCVSourceConfig, deliver: Deliver, report: Report) -> None:
-        self.config = config
+    def __init__(self, deliver: Deliver, report: Report) -> None:
         self._deliver = deliver
         self._report = report
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.status = "starting"
+
+    def _run(self) -> None:
+        raise NotImplementedError
+
+    def start(self) -> None:
+        self._thread = threading.Thread(target=self._run, name=self.THREAD_NAME, daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(2.0)
+
+
+class OpenCVSource(ThreadedSource):
+    """Reads frames with cv2.VideoCapture (device or file) or from an image folder."""
+
+    IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm")
+    THREAD_NAME = "opencv-source"
+
+    def __init__(self, config: OpenCVSourceConfig, deliver: Deliver, report: Report) -> None:
+        super().__init__(deliver, report)
+        self.config = config
         self.kind, self._target = self._classify(config.device)
 
     @classmethod
@@ -152,15 +175,6 @@ class OpenCVSource:
             return "device", device
         raise SourceError(f"opencv source: {device!r} is neither a device index, a device, "
                           "a video file nor an image folder")
-
-    def start(self) -> None:
-        self._thread = threading.Thread(target=self._run, name="opencv-source", daemon=True)
-        self._thread.start()
-
-    def close(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(2.0)
 
     def _pace(self, next_t: float) -> float:
         if self.config.rate_hz > 0:

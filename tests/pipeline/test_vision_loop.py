@@ -79,6 +79,17 @@ def test_tracker_follows_the_simulated_balls_with_estimator_windows(tmp_path: Pa
     assert np.sqrt(np.mean(errors ** 2)) < 0.5, f"RMS {np.sqrt(np.mean(errors ** 2)):.3f} px"
 
 
+def _grabber_after_tracker(text: str) -> str:
+    """The launch file with the grabber started after the tracker is up: a video or a log
+    plays from its first field once the grabber is up, so no field goes out before the
+    tracker listens."""
+    grabber = re.search(r"\[process\.grabber\]\n(?:(?!\[).*\n)*", text)
+    assert grabber is not None
+    text = text.replace(grabber.group(0), "")
+    text = text.replace('[process.tracker]\n', '[process.tracker]\nwait_ready = true\n')
+    return text + "\n" + grabber.group(0)
+
+
 def test_tracker_reads_a_video_file_through_the_opencv_source(tmp_path: Path,
                                                               stand_factory) -> None:
     """A video made from the simulator with cv2.VideoWriter, played by the grabber."""
@@ -103,13 +114,7 @@ def test_tracker_reads_a_video_file_through_the_opencv_source(tmp_path: Path,
     text = text.replace('params = { camera = "cam0", source = "sim", background_frames = 8 }',
                         f'params = {{ camera = "cam0", source = "opencv", device = "{video}", '
                         'rate_hz = 25, background_frames = 8 }')
-    # the video plays from its first field once the grabber is up: start the tracker first
-    # (and wait for it), so no field is published before it listens
-    grabber = re.search(r"\[process\.grabber\]\n(?:(?!\[).*\n)*", text)
-    assert grabber is not None
-    text = text.replace(grabber.group(0), "")
-    text = text.replace('[process.tracker]\n', '[process.tracker]\nwait_ready = true\n')
-    launch.write_text(text + "\n" + grabber.group(0))
+    launch.write_text(_grabber_after_tracker(text))
     # 4 s of video after a startup of up to ~8 s (the tracker waits for its numba kernels)
     stand = stand_factory(launch, duration=16, args=("--only", "recorder", "grabber", "tracker"))
     assert stand.wait(90) == 0, stand.output
@@ -143,12 +148,7 @@ def test_the_tracker_runs_on_the_fields_of_a_recorded_log(tmp_path: Path,
     text = text.replace('params = { camera = "cam0", source = "sim", background_frames = 8 }',
                         f'params = {{ camera = "cam0", source = "log", log = "{recorded}", '
                         'background_frames = 8 }')
-    # the log plays from its first field once the grabber is up: the tracker goes first
-    grabber = re.search(r"\[process\.grabber\]\n(?:(?!\[).*\n)*", text)
-    assert grabber is not None
-    text = text.replace(grabber.group(0), "")
-    text = text.replace('[process.tracker]\n', '[process.tracker]\nwait_ready = true\n')
-    launch.write_text(text + "\n" + grabber.group(0))
+    launch.write_text(_grabber_after_tracker(text))
     played_s = (restored[-1].header.exposure_ns - restored[0].header.exposure_ns) * 1e-9
     stand = stand_factory(launch, duration=played_s + 3.0,
                           args=("--only", "recorder", "grabber", "tracker"))
