@@ -52,6 +52,9 @@ GATE_TIMEOUT_S = 300.0
 # --duration counts from when every process is up, or at the latest this long after the
 # start gates (s): a process that never comes up does not make a timed run endless
 UP_WAIT_S = 60.0
+# After a stop behind the start gates, how long the processes may take to reach their
+# closed gates and end there on their own (s), before they are stopped as ever
+UNSTARTED_GRACE_S = 15.0
 _PR_SET_PDEATHSIG = 1
 _COLOURS = ("cyan", "green", "magenta", "yellow", "blue", "bright_red", "bright_cyan",
             "bright_green", "bright_magenta")
@@ -120,6 +123,7 @@ class Child:
     restarts: int = 0             # restarts over the whole run (the status table's column)
     budget: RestartBudget | None = None   # the restart rate limit; made from cfg if None
     started_at: float = 0.0
+    released: bool = False         # past its start gate (or started without one): it ran
     next_start_at: float = 0.0
     backoff_s: float = 0.0
     exit_code: int | None = None
@@ -268,6 +272,7 @@ class Supervisor:
                 finally:
                     os.close(go_w)
                 child.started_at = self.clock()
+                child.released = True
                 self._say_started(child)
                 if child.cfg.wait_ready:
                     self._wait_ready(child)
@@ -338,6 +343,7 @@ class Supervisor:
             env[START_GATE_ENV] = f"{gate[0]},{gate[1]}"
         child.ready = False
         child.heartbeat = None
+        child.released = child.released or gate is None    # a restart has no gate
         child.popen = subprocess.Popen(self._command(child.cfg), stdout=subprocess.PIPE,
                                        stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                        env=env, start_new_session=True,
@@ -398,6 +404,19 @@ class Supervisor:
         if self._stop_reason is None:
             self._stop_reason = reason
             self.say(f"stopping: {reason}")
+
+    def _end_unstarted(self) -> None:
+        """After a stop behind the start gates (closed by now): each process ends at its
+        gate once it has imported; wait for that up to UNSTARTED_GRACE_S, then stop the
+        rest as ever. A process that never passed its gate did not run: how it ended is not
+        a failure of the run."""
+        deadline = time.monotonic() + UNSTARTED_GRACE_S
+        while any(c.alive for c in self.children) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        self._stop_all()
+        for c in self.children:
+            if not c.released:
+                c.state, c.exit_code = "stopped", None
 
     def _stop_all(self) -> None:
         """SIGINT, then SIGTERM, then SIGKILL, each after the process's stop timeout."""
@@ -504,7 +523,7 @@ class Supervisor:
                 raise
             except _StartStopped as stopped:   # Ctrl-C while they import: a plain stop
                 self._request_stop(f"{stopped} received while the processes started")
-                self._stop_all()
+                self._end_unstarted()
                 return self.exit_status()
             # the duration is of the stand running: it counts from when every process is
             # up (on a first start after an install the compiled kernels are built first),

@@ -9,7 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from swingstrike.arm.puma560 import N_JOINTS, FloatArray, Puma560, RacketState
+from swingstrike.arm.puma560 import FloatArray, Puma560, RacketState
+from swingstrike.arm.puma560_config import N_JOINTS
 
 
 @dataclass(frozen=True)

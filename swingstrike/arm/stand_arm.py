@@ -6,7 +6,8 @@ import tomllib
 from dataclasses import fields
 from pathlib import Path
 
-from swingstrike.arm.puma560 import ArmBase, Puma560, Puma560Config, RacketPlate
+from swingstrike.arm.puma560 import Puma560
+from swingstrike.arm.puma560_config import ArmBase, Puma560Config, RacketPlate
 from swingstrike.resources import default_stand
 
 DEFAULT_STAND = default_stand()

@@ -11,14 +11,13 @@ import ruckig
 from numpy.typing import ArrayLike
 
 from swingstrike.arm.puma560 import (
-    N_JOINTS,
     FloatArray,
     IkFailure,
     IkFailureReason,
-    JointLimits,
     Puma560,
     angle_between,
 )
+from swingstrike.arm.puma560_config import N_JOINTS, JointLimits
 from swingstrike.arm.spline import NotAKnotSpline
 
 _OK_RESULTS = (ruckig.Result.Working, ruckig.Result.Finished)

@@ -10,7 +10,8 @@ from enum import Enum
 
 import numpy as np
 
-from swingstrike.arm.puma560 import N_JOINTS, IkFailure, IkFailureReason, Puma560
+from swingstrike.arm.puma560 import IkFailure, IkFailureReason, Puma560
+from swingstrike.arm.puma560_config import N_JOINTS
 from swingstrike.arm.strike_trajectory import StrikeTrajectoryConfig
 from swingstrike.estimation.model import (
     MotionModel,

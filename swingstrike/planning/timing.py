@@ -8,7 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 import ruckig
 
-from swingstrike.arm.puma560 import N_JOINTS, FloatArray, Puma560
+from swingstrike.arm.puma560 import FloatArray, Puma560
+from swingstrike.arm.puma560_config import N_JOINTS
 from swingstrike.arm.strike_trajectory import StrikeTrajectoryConfig
 
 _OK = (ruckig.Result.Working, ruckig.Result.Finished)

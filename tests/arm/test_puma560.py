@@ -10,17 +10,19 @@ import pytest
 
 from swingstrike.tools.bench.arm import strike_cases
 from swingstrike.arm.puma560 import (
-    ArmBase,
-    IkConfig,
     IkFailure,
     IkFailureReason,
     IkSolution,
-    JointLimits,
     Puma560,
+    dh_forward_kinematics,
+)
+from swingstrike.arm.puma560_config import (
+    ArmBase,
+    IkConfig,
+    JointLimits,
     Puma560Config,
     RacketPlate,
     config_to_dict,
-    dh_forward_kinematics,
 )
 
 DEG = math.pi / 180.0

@@ -325,14 +325,16 @@ def test_a_process_module_that_cannot_start_refuses_the_run(tmp_path: Path) -> N
     assert seen == []
 
 
-def test_a_stop_while_the_processes_start_is_a_clean_stop(tmp_path: Path) -> None:
-    """Ctrl-C behind the start gates (the processes still importing) stops the run cleanly:
-    every process ends unstarted, none opens the bus, the exit status is 0."""
+@pytest.mark.parametrize("after_s", [0.05, 0.3])
+def test_a_stop_while_the_processes_start_is_a_clean_stop(tmp_path: Path, after_s: float) -> None:
+    """Ctrl-C behind the start gates (the processes still importing, or at their gates)
+    stops the run cleanly: every process ends unstarted, none opens the bus, none prints a
+    traceback, the exit status is 0."""
     path, _ = launch_file(tmp_path)
     out = io.StringIO()
     sup = Supervisor(load_launch(path), log_dir=tmp_path / "logs", run_id="r", duration_s=5.0,
                      console=Console(file=out, width=200), live=False)
-    stopper = threading.Timer(0.3, lambda: setattr(sup, "_signal", "SIGINT"))
+    stopper = threading.Timer(after_s, lambda: setattr(sup, "_signal", "SIGINT"))
     stopper.start()
     try:
         status = sup.run()
@@ -340,6 +342,7 @@ def test_a_stop_while_the_processes_start_is_a_clean_stop(tmp_path: Path) -> Non
         stopper.cancel()
     assert status == 0, out.getvalue()
     assert "SIGINT received while the processes started" in out.getvalue()
+    assert "Traceback" not in out.getvalue() and "KeyboardInterrupt" not in out.getvalue()
     assert all(c.pid is not None and not c.alive for c in sup.children)
     assert all(c.heartbeat is None for c in sup.children)     # none came up
     assert not (tmp_path / "logs").exists()

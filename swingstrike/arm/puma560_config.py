@@ -1,0 +1,248 @@
+"""What a lab measures / configures for the PUMA-560: joint limits (rad, rad/s, rad/s^2,
+rad/s^3), the base placement in the stand frame (m, rad), the racket plate on the flange
+(m, rad) and the IK settings; frozen dataclasses that can all be given from TOML tables."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields, is_dataclass
+from typing import TYPE_CHECKING, Any, TypeVar
+
+import numpy as np
+import pinocchio as pin
+
+if TYPE_CHECKING:  # pragma: no cover - typing only
+    from swingstrike.arm.puma560 import FloatArray
+
+N_JOINTS = 6
+
+_D = math.pi / 180.0
+
+_T = TypeVar("_T")
+
+
+def _floats(value: Any, n: int, name: str) -> tuple[float, ...]:
+    """``value`` as a tuple of ``n`` finite floats (TOML gives lists); ValueError if not."""
+    try:
+        out = tuple(float(v) for v in value)
+    except TypeError:
+        raise ValueError(f"{name}: expected {n} numbers, got {value!r}") from None
+    if len(out) != n or not all(math.isfinite(v) for v in out):
+        raise ValueError(f"{name}: expected {n} finite numbers, got {value!r}")
+    return out
+
+
+def _sub(cls: type[_T], value: Any) -> _T:
+    """Build a nested config dataclass from a TOML table (a dict) or pass one through."""
+    if isinstance(value, cls):
+        return value
+    if isinstance(value, Mapping):
+        return cls(**value)
+    raise ValueError(f"{cls.__name__}: expected a table, got {value!r}")
+
+
+def config_to_dict(cfg: Any) -> dict[str, Any]:
+    """A config dataclass as a plain TOML-shaped dict (tuples as lists, nested tables)."""
+    out: dict[str, Any] = {}
+    for f in fields(cfg):
+        v = getattr(cfg, f.name)
+        if is_dataclass(v):
+            out[f.name] = config_to_dict(v)
+        elif isinstance(v, tuple):
+            out[f.name] = list(v)
+        else:
+            out[f.name] = v
+    return out
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Joint limits of the arm, per joint 1..6 (Corke's DH joint angles).
+
+    Sources (details in docs/arm.md, "Joint limits"):
+
+    - position ``q_min_rad``/``q_max_rad``: Corke's ``p560`` ``qlim`` (Robotics Toolbox
+      for Python, ``models/DH/Puma560.py``, citing Wang & Chen, IEEE Trans. Robotics and
+      Automation 7(4), 1991): [-160, 160], [-45, 225], [-225, 45], [-110, 170],
+      [-100, 100], [-266, 266] deg.
+    - velocity ``dq_max_rad_s`` (2.5, 2.0, 3.0, 5, 5, 5 rad/s): ESTIMATE, no primary joint
+      speed table was available; of the order the motors' back-EMF allows through Corke's
+      gear ratios (62.6, 107.8, 53.7, 76.0, 71.9, 76.7), consistent with the 1.0 m/s
+      maximum tool speed quoted for the PUMA 500 series and the paper's strikes.
+    - acceleration ``ddq_max_rad_s2`` (12, 15, 30, 50, 50, 50 rad/s^2): ESTIMATE, about
+      half (a third for joint 3) of the single-joint capacity (tau_max - |g|) / M_jj over
+      the strike postures, computed with Corke's p560 inertial parameters (incl. motor
+      inertia Jm G^2) and the commonly quoted PUMA 560 torque limits
+      (97.6, 186.4, 89.4, 24.2, 20.1, 21.3) N m: 20-30, 27-40, 86-95, 110-126 rad/s^2.
+    - jerk ``dddq_max_rad_s3``: a CHOICE for trajectory generation (the controller has no
+      jerk limit): 8 x the acceleration limit, 0.125 s to build up full acceleration.
+    """
+
+    q_min_rad: tuple[float, ...] = tuple(v * _D for v in (-160.0, -45.0, -225.0, -110.0,
+                                                            -100.0, -266.0))
+    q_max_rad: tuple[float, ...] = tuple(v * _D for v in (160.0, 225.0, 45.0, 170.0, 100.0,
+                                                           266.0))
+    dq_max_rad_s: tuple[float, ...] = (2.5, 2.0, 3.0, 5.0, 5.0, 5.0)
+    ddq_max_rad_s2: tuple[float, ...] = (12.0, 15.0, 30.0, 50.0, 50.0, 50.0)
+    dddq_max_rad_s3: tuple[float, ...] = (96.0, 120.0, 240.0, 400.0, 400.0, 400.0)
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            object.__setattr__(self, f.name, _floats(getattr(self, f.name), N_JOINTS,
+                                                     f"JointLimits.{f.name}"))
+        for j in range(N_JOINTS):
+            if not self.q_min_rad[j] < self.q_max_rad[j]:
+                raise ValueError(f"JointLimits: joint {j + 1} needs q_min < q_max")
+            for name in ("dq_max_rad_s", "ddq_max_rad_s2", "dddq_max_rad_s3"):
+                if not getattr(self, name)[j] > 0.0:
+                    raise ValueError(f"JointLimits.{name}: joint {j + 1} must be > 0")
+
+    @property
+    def q_min(self) -> FloatArray:
+        """Lower position limits (rad), array of 6."""
+        return np.array(self.q_min_rad)
+
+    @property
+    def q_max(self) -> FloatArray:
+        """Upper position limits (rad), array of 6."""
+        return np.array(self.q_max_rad)
+
+    @property
+    def dq_max(self) -> FloatArray:
+        """Velocity limits (rad/s), array of 6."""
+        return np.array(self.dq_max_rad_s)
+
+    @property
+    def ddq_max(self) -> FloatArray:
+        """Acceleration limits (rad/s^2), array of 6."""
+        return np.array(self.ddq_max_rad_s2)
+
+    @property
+    def dddq_max(self) -> FloatArray:
+        """Jerk limits for trajectory generation (rad/s^3), array of 6."""
+        return np.array(self.dddq_max_rad_s3)
+
+
+@dataclass(frozen=True)
+class ArmBase:
+    """Placement of Corke's DH base frame O1XYZ in the stand frame (``[arm.base]``).
+
+    ``position_m`` is the DH base origin, which for ``p560`` (d1 = 0) is the shoulder: the
+    intersection of the joint 1 and joint 2 axes. ``yaw_rad`` rotates the base about the
+    stand z axis: base X = (cos yaw, sin yaw, 0). The physical mounting flange is
+    ``mount_to_shoulder_m`` below the shoulder (0.672 m in Corke's ``Puma560.py``); it is
+    documentation for whoever draws or places the arm, the kinematics do not use it.
+
+    Default: the column (joint 1 axis) 0.70 m from ball 1's rest position on the -y side,
+    40 deg round towards -x (at (-0.700, -0.536) in the stand frame, outside the camera's
+    field), base X pointing at ball 1's rest position (yaw 50 deg), shoulder 0.32 m above
+    the table, i.e. the mount 0.35 m below the table top (the arm stands on a pedestal
+    beside the table). Straight strikes along +y then pass beside the column instead of
+    towards it, which is what lets a 40 cm stroke fit in the arm's reach; see docs/arm.md,
+    "Base placement", for the coverage figures behind the choice.
+    """
+
+    position_m: tuple[float, ...] = (-0.700, -0.536, 0.32)
+    yaw_rad: float = 0.8727
+    mount_to_shoulder_m: float = 0.672
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "position_m", _floats(self.position_m, 3, "ArmBase.position_m"))
+        object.__setattr__(self, "yaw_rad", float(self.yaw_rad))
+        object.__setattr__(self, "mount_to_shoulder_m", float(self.mount_to_shoulder_m))
+        if not math.isfinite(self.yaw_rad):
+            raise ValueError("ArmBase.yaw_rad must be finite")
+
+    def transform(self) -> pin.SE3:
+        """The base frame's pose in the stand frame: p_stand = R p_base + t."""
+        c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        return pin.SE3(rot, np.array(self.position_m))
+
+
+@dataclass(frozen=True)
+class RacketPlate:
+    """The racket: a flat plate rigidly held at the flange (``[racket]``).
+
+    The racket frame is the flange frame (Corke's frame 6, at the wrist centre since
+    d6 = 0) moved by Tz(``tool_offset_m``) Ry(``normal_tilt_rad``): its origin, on the
+    flange axis, is the centre of the striking face; its z axis is the plate normal
+    (pointing away from the arm), tilted from the flange axis by ``normal_tilt_rad`` about
+    the flange y axis; its x/y axes span the face with half-sizes ``plate_half_size_m``.
+
+    Why a tilt (default 30 deg): with the normal along the flange axis the straight-wrist
+    posture (q5 = 0) is a singularity of the strike task (joints 4 and 6 both just spin
+    the plate about its normal) and strikes across the arm (normal towards +x, operations
+    2 and 3) need the wrist bent past its 100 deg limit; tilting the plate moves that
+    singularity out of the strike postures and makes the free rotation about the normal
+    (the paper fixes only the contact point and the normal) a real redundancy the IK uses.
+    0.15 m (gripper plus a short plate holder) lengthens the forward reach.
+    ``normal_tilt_rad = 0`` gives the plain face plate (then joint 6 alone is the free
+    rotation). Coverage figures for both: docs/arm.md.
+    """
+
+    tool_offset_m: float = 0.15
+    normal_tilt_rad: float = 0.5236
+    plate_half_size_m: tuple[float, ...] = (0.075, 0.050)
+    plate_half_thickness_m: float = 0.002
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "tool_offset_m", float(self.tool_offset_m))
+        object.__setattr__(self, "normal_tilt_rad", float(self.normal_tilt_rad))
+        object.__setattr__(self, "plate_half_size_m",
+                           _floats(self.plate_half_size_m, 2, "RacketPlate.plate_half_size_m"))
+        object.__setattr__(self, "plate_half_thickness_m", float(self.plate_half_thickness_m))
+        if not (math.isfinite(self.tool_offset_m) and self.tool_offset_m >= 0.0):
+            raise ValueError("RacketPlate.tool_offset_m must be finite and >= 0")
+        if not (math.isfinite(self.normal_tilt_rad) and abs(self.normal_tilt_rad) < math.pi):
+            raise ValueError("RacketPlate.normal_tilt_rad must be finite, |tilt| < pi")
+
+    def tool_transform(self) -> FloatArray:
+        """Racket frame in the flange frame (4x4): Tz(tool_offset) Ry(normal_tilt)."""
+        c, s = math.cos(self.normal_tilt_rad), math.sin(self.normal_tilt_rad)
+        t = np.eye(4)
+        t[:3, :3] = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+        t[2, 3] = self.tool_offset_m
+        return t
+
+
+@dataclass(frozen=True)
+class IkConfig:
+    """Inverse kinematics settings.
+
+    A solution is accepted when it reproduces the contact point within
+    ``position_tol_m`` and the normal within ``normal_tol_rad``, keeps every joint
+    ``limit_margin_rad`` inside its limits, and the task Jacobian's smallest singular value
+    (linear rows in m/rad, normal-rotation rows scaled by ``sigma_length_m``) is at least
+    ``min_sigma_m`` (the singularity margin: near it a small racket motion needs a large
+    joint motion). ``dls_*`` configure the damped-least-squares solver; ``roll_grid``
+    (grid size over the free rotation about the normal) and ``roll_refine_points``
+    (points of each of the two nested refinement grids around the best coarse roll) the
+    closed-form solver.
+    """
+
+    position_tol_m: float = 1e-6
+    normal_tol_rad: float = 1e-6
+    limit_margin_rad: float = 0.01
+    min_sigma_m: float = 0.02
+    sigma_length_m: float = 0.15
+    dls_damping: float = 1e-3
+    dls_max_iterations: int = 200
+    roll_grid: int = 72
+    roll_refine_points: int = 33
+
+
+@dataclass(frozen=True)
+class Puma560Config:
+    """The whole arm model: base placement, racket, limits, IK settings."""
+
+    base: ArmBase = field(default_factory=ArmBase)
+    racket: RacketPlate = field(default_factory=RacketPlate)
+    limits: JointLimits = field(default_factory=JointLimits)
+    ik: IkConfig = field(default_factory=IkConfig)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "base", _sub(ArmBase, self.base))
+        object.__setattr__(self, "racket", _sub(RacketPlate, self.racket))
+        object.__setattr__(self, "limits", _sub(JointLimits, self.limits))
+        object.__setattr__(self, "ik", _sub(IkConfig, self.ik))
