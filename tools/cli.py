@@ -4,13 +4,32 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
 
+from swingstrike import __version__
 from swingstrike.resources import default_launch
 
 DEFAULT_LAUNCH = default_launch()
+DEFAULT_TRIALS = 10        # --op without --trials
+DEFAULT_SEED = 1           # --op without --seed
+
+
+def _xy_m(value: str) -> tuple[float, float]:
+    """``X,Y`` in metres (``--rest1 0.0,-0.25``)."""
+    parts = value.split(",")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        x, y = (float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y in metres (e.g. 0.0,-0.25), got "
+                                         f"{value!r}") from None
+    if not all(map(math.isfinite, (x, y))):
+        raise argparse.ArgumentTypeError(f"X,Y must be finite numbers, got {value!r}")
+    return x, y
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -40,13 +59,21 @@ def _cmd_run(args: argparse.Namespace) -> int:
     run_id = time.strftime("run-%Y%m%d-%H%M%S")
     extra: dict[str, list[str]] = {}
     enable: tuple[str, ...] = ()
-    if args.op is not None:
+    if args.op is None:
+        given = [flag for flag, value in (("--trials", args.trials), ("--seed", args.seed),
+                                          ("--summary", args.summary)) if value is not None]
+        if given:
+            return refuse(f"{' and '.join(given)} only {'go' if len(given) > 1 else 'goes'} "
+                          "with --op target|ball|combo (the trials of an operation)")
+    else:
         names = [p.name for p in launch.processes]
         if "experiment" not in names:
             return refuse(f"{launch.path} has no [process.experiment]; --op needs one")
-        if args.trials < 1:
+        trials = DEFAULT_TRIALS if args.trials is None else args.trials
+        if trials < 1:
             return refuse("--trials must be at least 1")
-        params = {"operation": args.op, "trials": args.trials, "seed": args.seed}
+        params = {"operation": args.op, "trials": trials,
+                  "seed": DEFAULT_SEED if args.seed is None else args.seed}
         if args.summary is not None:
             params["summary"] = str(args.summary.resolve())
         extra["experiment"] = [a for k, v in params.items()
@@ -203,6 +230,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="swingstrike", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"swingstrike {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="start the stand from a launch file (supervisor)")
@@ -215,8 +243,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="where the run's MCAP goes (default: [supervisor] log_dir)")
     run.add_argument("--op", choices=("target", "ball", "combo"), default=None,
                      help="run trials of this operation on the simulated stand")
-    run.add_argument("--trials", type=int, default=10, help="with --op: how many trials")
-    run.add_argument("--seed", type=int, default=1, help="with --op: seed of the first trial")
+    run.add_argument("--trials", type=int, default=None,
+                     help=f"with --op: how many trials (default {DEFAULT_TRIALS})")
+    run.add_argument("--seed", type=int, default=None,
+                     help=f"with --op: seed of the first trial (default {DEFAULT_SEED})")
     run.add_argument("--summary", type=Path, default=None,
                      help="with --op: write the JSON summary here")
     run.add_argument("--set", action="append", default=None, metavar="PROC.KEY=VALUE",
@@ -245,7 +275,7 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--start", type=float, default=2.0, help="skip this many seconds of the log")
     cal.add_argument("--tape", type=float, default=0.50,
                      help="tape-measured distance between the rest positions, m")
-    cal.add_argument("--rest1", type=lambda v: tuple(float(x) for x in v.split(",")), default=None,
+    cal.add_argument("--rest1", type=_xy_m, default=None,
                      metavar="X,Y", help="ball 1's rest position measured in the stand frame, m "
                      "(default: the stand file's)")
     cal.add_argument("--stand", type=Path, default=None, help="stand TOML (string length, camera height)")
