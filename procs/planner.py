@@ -115,7 +115,6 @@ class PlannerProcess:
         self.planner = StrikePlanner(cfg, self.arm, StandGeometry.from_stand_config(stand))
         op = params["operation"]
         self.operation = op or None
-        self.trial = 0
         self.gate = TrialGate()
         self.live_clock = params["clock"] == "live"
         self.q_current: np.ndarray | None = None
@@ -138,7 +137,7 @@ class PlannerProcess:
         op = OPERATION_NAMES.get(cmd.operation)
         if op is None:
             raise ValueError(f"experiment command with no operation ({cmd.operation})")
-        self.operation, self.trial = op, cmd.trial
+        self.operation = op
         self.planner.reset()
         self.committed, self.done, self._last_refusal = None, False, ""
         self.gate.reset(cmd)
@@ -208,7 +207,7 @@ class PlannerProcess:
                 self.node.log("info", f"plan {result.plan_id} committed: strike at "
                                       f"t_s = {result.t_s:.3f} ({result.t_s - t_now:.2f} s ahead), "
                                       f"{result.racket_speed_m_s:.2f} m/s")
-            self.pub.put(plan_msg(result, est.t_ns, committed, planning_us, self.trial), est.t_ns)
+            self.pub.put(plan_msg(result, est.t_ns, committed, planning_us, self.gate.trial or 0), est.t_ns)
         else:
             reason = f"{result.reason.value}: {result.detail}" if result.detail else str(result.reason.value)
             if reason != self._last_refusal:
@@ -216,7 +215,7 @@ class PlannerProcess:
                 self._last_refusal = reason
             self.pub.put(StrikePlan(t_ns=est.t_ns, feasible=False, refusal=reason,
                                     operation=OPERATION_CODES[self.operation], planning_us=planning_us,
-                                    trial=self.trial), est.t_ns)
+                                    trial=self.gate.trial or 0), est.t_ns)
 
 
 def setup(node: Node, params: dict[str, Any]) -> PlannerProcess:

@@ -134,7 +134,7 @@ class Sequencer:
             self.logic.estimate(got[0])
 
     def on_command(self, cmd: ExperimentCommand) -> None:
-        self.logic.withdraw(cmd.action, cmd.trial, time.monotonic())
+        self.logic.withdraw(cmd.action, time.monotonic())
 
     def on_plan(self, plan: StrikePlan) -> None:
         if not (plan.feasible and plan.committed):

@@ -174,7 +174,6 @@ class StrikeSequencer:
         self.last_sent: tuple[Joints, Joints, Joints] | None = None
         self.plan_id = 0
         self.executed: set[tuple[int, int]] = set()
-        self.trial = 0
         self.last_estimate_s = -math.inf
         self.plans_rejected = 0
         self.event = "started"
@@ -205,12 +204,10 @@ class StrikeSequencer:
         """A motion estimate arrived at ``received_s``: the estimator is alive."""
         self.last_estimate_s = received_s
 
-    def withdraw(self, action: str, trial: int, now_s: float) -> None:
-        """An experiment "reset" or "abort" for ``trial``: a plan being executed is stopped."""
-        if action in ("reset", "abort"):
-            self.trial = trial
-            if self.phase in EXECUTING:
-                self.abort(f"plan withdrawn ({action})", now_s)
+    def withdraw(self, action: str, now_s: float) -> None:
+        """An experiment "reset" or "abort": a plan being executed is stopped."""
+        if action in ("reset", "abort") and self.phase in EXECUTING:
+            self.abort(f"plan withdrawn ({action})", now_s)
 
     def plan(self, plan: CommittedPlan, now_s: float) -> str:
         """Execute a committed plan if the arm is free; '' when taken or ignored (already

@@ -156,7 +156,7 @@ def test_a_withdrawn_or_stale_plan_is_stopped_within_the_limits(cause: str) -> N
     def interfere(now: float) -> None:
         if abs(now - stop_s) < PERIOD_S / 2:
             if cause in ("reset", "abort"):
-                seq.withdraw(cause, 1, now)
+                seq.withdraw(cause, now)
             elif cause == "other plan":
                 seq.plan(replace(plan, plan_id=2), now)
 

@@ -79,10 +79,12 @@ def test_tracker_follows_the_simulated_balls_with_estimator_windows(tmp_path: Pa
     assert np.sqrt(np.mean(errors ** 2)) < 0.5, f"RMS {np.sqrt(np.mean(errors ** 2)):.3f} px"
 
 
-def _grabber_after_tracker(text: str) -> str:
-    """The launch file with the grabber started after the tracker is up: a video or a log
-    plays from its first field once the grabber is up, so no field goes out before the
-    tracker listens."""
+def _grabber_after_tracker(text: str, source: str) -> str:
+    """The launch file with the grabber reading ``source`` (its params' source keys) and
+    started after the tracker is up: a video or a log plays from its first field once the
+    grabber is up, so no field goes out before the tracker listens."""
+    text = text.replace('params = { camera = "cam0", source = "sim", background_frames = 8 }',
+                        f'params = {{ camera = "cam0", {source}, background_frames = 8 }}')
     grabber = re.search(r"\[process\.grabber\]\n(?:(?!\[).*\n)*", text)
     assert grabber is not None
     text = text.replace(grabber.group(0), "")
@@ -110,11 +112,8 @@ def test_tracker_reads_a_video_file_through_the_opencv_source(tmp_path: Path,
         writer.write(cv2.cvtColor(img, cv2.COLOR_GRAY2BGR))
     writer.release()
     launch, _ = launch_file(tmp_path, template=REPO / "launch.toml")
-    text = launch.read_text()
-    text = text.replace('params = { camera = "cam0", source = "sim", background_frames = 8 }',
-                        f'params = {{ camera = "cam0", source = "opencv", device = "{video}", '
-                        'rate_hz = 25, background_frames = 8 }')
-    launch.write_text(_grabber_after_tracker(text))
+    launch.write_text(_grabber_after_tracker(
+        launch.read_text(), f'source = "opencv", device = "{video}", rate_hz = 25'))
     # 4 s of video after a startup of up to ~8 s (the tracker waits for its numba kernels)
     stand = stand_factory(launch, duration=16, args=("--only", "recorder", "grabber", "tracker"))
     assert stand.wait(90) == 0, stand.output
@@ -138,17 +137,14 @@ def test_the_tracker_runs_on_the_fields_of_a_recorded_log(tmp_path: Path,
     assert stand.wait(90) == 0, stand.output
     (tmp_path / "logs").rename(first_dir / "logs")           # the next run logs afresh
     (recorded,) = sorted((first_dir / "logs").glob("*.mcap"))
+    scan = scan_log(recorded)
     restored = [Frame.FromString(m.data) for _, m in iter_restored(
-        scan_log(recorded), [cid for cid, ch in scan_log(recorded).channels.items()
-                             if ch.topic == "ss/camera/cam0/frames"])]
+        scan, [cid for cid, ch in scan.channels.items() if ch.topic == "ss/camera/cam0/frames"])]
     assert len(restored) > 80 and all(f.data for f in restored)
 
     launch, _ = launch_file(again_dir, template=REPO / "launch.toml")
-    text = launch.read_text()
-    text = text.replace('params = { camera = "cam0", source = "sim", background_frames = 8 }',
-                        f'params = {{ camera = "cam0", source = "log", log = "{recorded}", '
-                        'background_frames = 8 }')
-    launch.write_text(_grabber_after_tracker(text))
+    launch.write_text(_grabber_after_tracker(launch.read_text(),
+                                             f'source = "log", log = "{recorded}"'))
     played_s = (restored[-1].header.exposure_ns - restored[0].header.exposure_ns) * 1e-9
     stand = stand_factory(launch, duration=played_s + 3.0,
                           args=("--only", "recorder", "grabber", "tracker"))
