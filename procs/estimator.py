@@ -8,8 +8,8 @@ swapped balls, outliers) are counted by reason and logged; they never change a m
 
 params: calibration (path; default the user's own, else the packaged one), model_kind
 ("auto" | "linear" | "nonlinear"), nonlinear_threshold_m (0.05), max_gap_s (1.5), nonlinear_min_interval_s
-(0.02: the spherical-pendulum refit at most 50 times a second), pixel_pitch_mm (0.017);
-declared with their ranges in ``PARAMS`` (docs/params.md).
+(0.02: the spherical-pendulum refit at most 50 times a second), stand (path; default the
+packaged one: its camera mount gives the pixel pitch); declared with their ranges in ``PARAMS`` (docs/params.md).
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from swingstrike.runtime.node import Node
 from swingstrike.runtime.params import Param, ParamSpec, field_default
 from swingstrike.runtime.process import process_main
 from swingstrike.runtime.trial import TrialGate
+from swingstrike.stand import load_stand
 from swingstrike.wire import model_to_msg
 
 # Outcomes that are not rejections.
@@ -55,7 +56,7 @@ PARAMS = ParamSpec(
           field_default(EstimatorConfig, "nonlinear_min_interval_s"),
           "refit the nonlinear model at most this often (0: every measurement), s",
           ge=0.0, le=10.0),
-    Param("pixel_pitch_mm", float, 0.017, "the camera's pixel pitch, mm", gt=0.0, le=1.0),
+    Param("stand", str, None, "stand TOML, for its camera mount (unset: the packaged one)"),
 )
 
 
@@ -65,12 +66,12 @@ class EstimatorProcess:
     def __init__(self, node: Node, params: dict[str, Any]) -> None:
         params = PARAMS.check(params)   # (already checked by process_main; tests build it)
         self.node = node
+        self._mount = load_stand(params["stand"]).camera
         cal_path = params["calibration"] or default_calibration()
         cals = load_calibration(cal_path)
         node.log("info", f"calibration: {cal_path}")
         cfg = replace(EstimatorConfig(), **{key: params[key] for key in CONFIG_KEYS})
         self._cal_path = cal_path
-        self._pitch = params["pixel_pitch_mm"]
         self._base_cfg = cfg
         self._cals = cals
         self.estimator: Estimator | None = None
@@ -85,7 +86,7 @@ class EstimatorProcess:
 
     def _ensure(self, width: int, height: int) -> Estimator:
         if self.estimator is None or self._size != (width, height):
-            geom = camera_geometry(self._cal_path, width, height, self._pitch)
+            geom = camera_geometry(self._mount, self._cal_path, width, height)
             self.estimator = Estimator(replace(self._base_cfg, camera=geom), self._cals)
             self._size = (width, height)
         return self.estimator

@@ -10,7 +10,7 @@ params: camera ("cam0"), calibration (path; default the user's own, else the pac
 use_estimator (true), annotations (true), tracker (table of TrackerConfig overrides),
 frames ("latest": a late tracker skips to the newest field and counts the drops, as the live
 loop must; "all": every field in order, for deterministic reprocessing of a log),
-pixel_pitch_mm (0.017); declared with their ranges in ``PARAMS`` (docs/params.md).
+stand (path; default the packaged one: its camera mount gives the pixel pitch); declared with their ranges in ``PARAMS`` (docs/params.md).
 """
 
 from __future__ import annotations
@@ -37,6 +37,7 @@ from swingstrike.vision.kernels import warm_up as warm_up_kernels
 from swingstrike.vision.config import TrackerConfig
 from swingstrike.vision.results import FrameError, NoBackgroundError
 from swingstrike.runtime.trial import TrialGate
+from swingstrike.stand import load_stand
 from swingstrike.vision.estimator_models import EstimatorModels
 from swingstrike.vision.tracker import Tracker
 from swingstrike.wire import (
@@ -45,8 +46,6 @@ from swingstrike.wire import (
     model_from_msg,
     observations_msg,
 )
-
-PIXEL_PITCH_MM = 0.017
 
 #: How often the tracker asks the grabber for the background until it has it (s): the
 #: grabber answers at once ("not captured yet" while it collects its fields), so a short
@@ -65,8 +64,7 @@ PARAMS = ParamSpec(
           check=dataclass_table(TrackerConfig)),
     Param("frames", str, "latest", "\"latest\": skip to the newest field (live); \"all\": "
           "every field in order (deterministic reprocessing)", choices=("latest", "all")),
-    Param("pixel_pitch_mm", float, PIXEL_PITCH_MM, "the camera's pixel pitch, mm",
-          gt=0.0, le=1.0),
+    Param("stand", str, None, "stand TOML, for its camera mount (unset: the packaged one)"),
 )
 
 
@@ -78,7 +76,7 @@ class TrackerProcess:
         self.node = node
         self.camera = params["camera"]
         self.tracker = Tracker(TrackerConfig(**params["tracker"]))
-        self.pixel_pitch_mm = params["pixel_pitch_mm"]
+        self.mount = load_stand(params["stand"]).camera
         self.use_estimator = params["use_estimator"]
         self.annotate = params["annotations"]
         self.maps: list[PseudoMap] | None = None
@@ -130,7 +128,7 @@ class TrackerProcess:
         if self.use_estimator:
             try:
                 cals = load_calibration(self._cal_path)
-                geom = camera_geometry(self._cal_path, w, h, self.pixel_pitch_mm)
+                geom = camera_geometry(self.mount, self._cal_path, w, h)
                 self.maps = [PseudoMap(c, geom) for c in cals]
                 self.tracker.set_rest_pixels([m.pixel(0.0, 0.0) for m in self.maps])
             except CalibrationFileError as exc:
@@ -181,8 +179,9 @@ class TrackerProcess:
             raise ValueError(str(exc)) from None
         compute_us = (time.perf_counter_ns() - t0) / 1e3
         now = time.monotonic_ns()
-        self.obs_pub.put(observations_msg(result, h.seq, h.exposure_ns, self.pixel_pitch_mm,
-                                          compute_us, now), h.exposure_ns)
+        self.obs_pub.put(observations_msg(result, h.seq, h.exposure_ns,
+                                          self.mount.pixel_pitch_mm, compute_us, now),
+                         h.exposure_ns)
         if self.annotate:
             self.ann_pub.put_bytes(annotations_bytes(result, h.exposure_ns), h.exposure_ns)
         missing = [b.index + 1 for b in result.balls if not b.found and b.mode != "out_of_view"]

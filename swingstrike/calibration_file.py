@@ -7,8 +7,10 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
-from swingstrike.estimation.pseudo import BallCalibration, CameraGeometry
+from swingstrike.camera_model import CameraGeometry
+from swingstrike.estimation.pseudo import BallCalibration
 from swingstrike.resources import default_calibration
+from swingstrike.stand import CameraMount
 
 
 
@@ -16,17 +18,19 @@ class CalibrationFileError(ValueError):
     """A calibration file that is missing or incomplete; says what to do."""
 
 
-def camera_geometry(path: str | Path | None = None, width_px: int = 350, height_px: int = 270,
-                    pixel_pitch_mm: float = 0.017) -> CameraGeometry:
-    """The image geometry with the optical axis position the calibration found."""
+def camera_geometry(mount: CameraMount, path: str | Path | None = None,
+                    width_px: int | None = None, height_px: int | None = None) -> CameraGeometry:
+    """The image geometry of the stand's camera ``mount`` with the optical axis position the
+    calibration at ``path`` found (none found: the axis at the stand origin); ``width_px``,
+    ``height_px``: the size of the fields the camera actually sends (default: the mount's)."""
     path = Path(path) if path else default_calibration()
     try:
         cal = tomllib.loads(path.read_text()).get("calibration", {})
     except (FileNotFoundError, tomllib.TOMLDecodeError):
         cal = {}
-    return CameraGeometry(width_px=width_px, height_px=height_px, pixel_pitch_mm=pixel_pitch_mm,
-                          axis_x_m=float(cal.get("axis_x_m", 0.0)),
-                          axis_y_m=float(cal.get("axis_y_m", 0.0)))
+    return CameraGeometry.of(mount, axis_x_m=float(cal.get("axis_x_m", 0.0)),
+                             axis_y_m=float(cal.get("axis_y_m", 0.0)),
+                             width_px=width_px, height_px=height_px)
 
 
 def load_calibration(path: str | Path | None = None) -> tuple[BallCalibration, ...]:

@@ -14,8 +14,9 @@ table. Stopping is SIGINT, then SIGTERM, then SIGKILL, each after the process's
 Restarts are a rate, as systemd's StartLimitBurst / StartLimitIntervalSec count them: a
 process that ends and whose policy restarts it is restarted (after its backoff) if fewer
 than ``max_restarts`` restarts of it were decided within the last ``restart_window_s``;
-otherwise it has failed for good (:class:`RestartBudget`). A crash now and then over a long
-run is therefore always restarted; a process that keeps crashing is not.
+otherwise it has failed for good (swingstrike.runtime.restart). A crash now and then over a
+long run is therefore always restarted; a process that keeps crashing is not. Each process's
+record and the status table are swingstrike.runtime.supervised's.
 """
 
 from __future__ import annotations
@@ -27,9 +28,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import zenoh
@@ -44,8 +43,9 @@ from swingstrike.runtime.bus import MalformedMessage, decode, open_session
 from swingstrike.runtime.config import LaunchConfig, ProcessConfig
 from swingstrike.runtime.params import ParamsError
 from swingstrike.runtime.process import START_GATE_ENV
+from swingstrike.runtime.restart import next_backoff_s, wants_restart
+from swingstrike.runtime.supervised import COLOURS, ENDED, Child, status_table
 
-_CLK_TCK = os.sysconf("SC_CLK_TCK")
 #: How long the start gate waits for every process to import its module and check its
 #: params (s): minutes on a loaded machine, with cold caches.
 GATE_TIMEOUT_S = 300.0
@@ -56,8 +56,6 @@ UP_WAIT_S = 60.0
 # closed gates and end there on their own (s), before they are stopped as ever
 UNSTARTED_GRACE_S = 15.0
 _PR_SET_PDEATHSIG = 1
-_COLOURS = ("cyan", "green", "magenta", "yellow", "blue", "bright_red", "bright_cyan",
-            "bright_green", "bright_magenta")
 
 
 def _die_with_parent() -> None:  # pragma: no cover - runs in the child before exec
@@ -67,85 +65,8 @@ def _die_with_parent() -> None:  # pragma: no cover - runs in the child before e
         pass
 
 
-def _cpu_ticks(pid: int) -> int | None:
-    try:
-        with open(f"/proc/{pid}/stat", "rb") as f:
-            parts = f.read().rsplit(b")", 1)[1].split()
-        return int(parts[11]) + int(parts[12])
-    except (OSError, IndexError, ValueError):
-        return None
-
-
 class _StartStopped(Exception):
     """A stop signal came while the processes were behind their start gates."""
-
-
-class RestartBudget:
-    """At most ``max_restarts`` restarts within any ``window_s`` seconds (a sliding window).
-
-    ``take(now_s)`` is the restart decision: True (and the restart counted at ``now_s``)
-    while fewer than ``max_restarts`` restarts were taken in (now_s - window_s, now_s];
-    False once that many were, until the oldest of them leaves the window. Times are the
-    caller's clock in seconds (the supervisor's: time.monotonic), so a test drives it with
-    any numbers.
-    """
-
-    def __init__(self, max_restarts: int, window_s: float) -> None:
-        if max_restarts < 0 or not window_s > 0.0:
-            raise ValueError(f"need max_restarts >= 0 and window_s > 0, got {max_restarts}, "
-                             f"{window_s}")
-        self.max_restarts = max_restarts
-        self.window_s = window_s
-        self._taken_s: deque[float] = deque()
-
-    def in_window(self, now_s: float) -> int:
-        """How many restarts were taken in the window ending at ``now_s``."""
-        while self._taken_s and self._taken_s[0] <= now_s - self.window_s:
-            self._taken_s.popleft()
-        return len(self._taken_s)
-
-    def take(self, now_s: float) -> bool:
-        """Whether to restart now; a True counts the restart."""
-        if self.in_window(now_s) >= self.max_restarts:
-            return False
-        self._taken_s.append(now_s)
-        return True
-
-
-@dataclass
-class Child:
-    """One supervised process and its history."""
-
-    cfg: ProcessConfig
-    colour: str
-    popen: subprocess.Popen | None = None
-    state: str = "pending"        # pending running backoff exited failed stopping stopped killed
-    restarts: int = 0             # restarts over the whole run (the status table's column)
-    budget: RestartBudget | None = None   # the restart rate limit; made from cfg if None
-    started_at: float = 0.0
-    released: bool = False         # past its start gate (or started without one): it ran
-    next_start_at: float = 0.0
-    backoff_s: float = 0.0
-    exit_code: int | None = None
-    heartbeat: Heartbeat | None = None
-    heartbeat_at: float = 0.0
-    ready: bool = False
-    cpu_percent: float = 0.0
-    _cpu_prev: tuple[float, int] | None = None
-    lines: deque = field(default_factory=lambda: deque(maxlen=50))
-    killed: bool = False           # needed SIGKILL at the last stop
-
-    def __post_init__(self) -> None:
-        if self.budget is None:
-            self.budget = RestartBudget(self.cfg.max_restarts, self.cfg.restart_window_s)
-
-    @property
-    def pid(self) -> int | None:
-        return self.popen.pid if self.popen else None
-
-    @property
-    def alive(self) -> bool:
-        return self.popen is not None and self.popen.poll() is None
 
 
 class Supervisor:
@@ -167,7 +88,7 @@ class Supervisor:
         self.print_interval_s = 10.0   # status table period when not on a terminal
         chosen = [q for q in launch.processes
                   if ((q.name in only) if only else (q.enabled or q.name in enable))]
-        self.children = [Child(p, _COLOURS[i % len(_COLOURS)]) for i, p in enumerate(chosen)]
+        self.children = [Child(p, COLOURS[i % len(COLOURS)]) for i, p in enumerate(chosen)]
         self._by_name = {c.cfg.name: c for c in self.children}
         self._stop_reason: str | None = None
         self._failed_required: str | None = None
@@ -369,13 +290,12 @@ class Supervisor:
             child.state = "stopped"
             return
         failed = code != 0
-        restart = cfg.restart == "always" or (cfg.restart == "on-failure" and failed)
+        restart = wants_restart(cfg.restart, failed)
         now = self.clock()
         if restart and child.budget.take(now):
-            if now - child.started_at > self.launch.supervisor.stable_after_s:
-                child.backoff_s = 0.0  # it ran stably: start the backoff afresh
-            child.backoff_s = (cfg.backoff_s if child.backoff_s == 0.0
-                               else min(child.backoff_s * 2, cfg.backoff_max_s))
+            child.backoff_s = next_backoff_s(child.backoff_s, now - child.started_at,
+                                             stable_after_s=self.launch.supervisor.stable_after_s,
+                                             first_s=cfg.backoff_s, max_s=cfg.backoff_max_s)
             child.state = "backoff"
             child.next_start_at = now + child.backoff_s
             self.say(f"{cfg.name} {what}; restarting in {child.backoff_s:.2f} s "
@@ -455,45 +375,10 @@ class Supervisor:
                 time.sleep(0.02)
 
     # -- status ------------------------------------------------------------------------------
-    def _update_cpu(self, child: Child) -> None:
-        if not child.alive:
-            child.cpu_percent = 0.0
-            return
-        ticks = _cpu_ticks(child.pid)
-        now = time.monotonic()
-        if ticks is None:
-            return
-        if child._cpu_prev is not None:
-            t0, k0 = child._cpu_prev
-            child.cpu_percent = 100.0 * (ticks - k0) / _CLK_TCK / max(now - t0, 1e-3)
-        child._cpu_prev = (now, ticks)
-
     def table(self) -> Table:
         """The status table: one row per process."""
-        t = Table(title=f"swingstrike {self.run_id}", expand=False, pad_edge=False)
-        for col in ("process", "state", "pid", "restarts", "rate Hz", "proc p50/p99 us",
-                    "lat p50/p99 us", "in", "out", "drop", "rej", "CPU %", "status"):
-            t.add_column(col, justify="left" if col in ("process", "state", "status") else "right")
-        now = self.clock()
-        for c in self.children:
-            hb = c.heartbeat
-            stale = (c.state == "running" and now - c.started_at > self.launch.supervisor.heartbeat_timeout_s
-                     and now - c.heartbeat_at > self.launch.supervisor.heartbeat_timeout_s)
-            state = "stalled" if stale else c.state
-            style = {"running": "green", "failed": "bold red", "backoff": "yellow",
-                     "stalled": "bold red", "killed": "red"}.get(state, "")
-            row = [Text(c.cfg.name, style=c.colour), Text(state, style=style), str(c.pid or "-"),
-                   str(c.restarts)]
-            if hb is not None:
-                row += [f"{hb.loop_rate_hz:.1f}",
-                        f"{hb.processing_us.p50:.0f}/{hb.processing_us.p99:.0f}",
-                        f"{hb.latency_us.p50:.0f}/{hb.latency_us.p99:.0f}",
-                        str(hb.msgs_in), str(hb.msgs_out), str(hb.dropped), str(hb.rejected)]
-            else:
-                row += ["-"] * 7
-            row += [f"{c.cpu_percent:.0f}", hb.status if hb is not None else ""]
-            t.add_row(*row)
-        return t
+        return status_table(self.children, f"swingstrike {self.run_id}", self.clock(),
+                            self.launch.supervisor.heartbeat_timeout_s)
 
     # -- main loop --------------------------------------------------------------------------
     def run(self) -> int:
@@ -535,7 +420,7 @@ class Supervisor:
                     self._request_stop(f"{self._signal} received")
                     break
                 if t0 is None and (now - t_gate >= UP_WAIT_S or all(
-                        c.ready or c.state in ("exited", "failed", "stopped")
+                        c.ready or c.state in ENDED
                         for c in self.children)):
                     t0 = now
                 if (self.duration_s is not None and t0 is not None
@@ -548,11 +433,11 @@ class Supervisor:
                     elif child.state == "backoff" and now >= child.next_start_at:
                         child.restarts += 1
                         self._start(child)
-                if all(c.state in ("exited", "failed", "stopped") for c in self.children):
+                if all(c.state in ENDED for c in self.children):
                     self._request_stop("every process has ended")
                 if now - last_status >= self.launch.supervisor.status_interval_s:
                     for c in self.children:
-                        self._update_cpu(c)
+                        c.update_cpu()
                     last_status = now
                     if self._live is not None:
                         self._live.update(self.table())

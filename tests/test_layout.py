@@ -36,7 +36,7 @@ KNOWN_PIPELINE_SIM_IMPORTS = {
     ("swingstrike.procs.planner", "swingstrike.sim.config"),
 }
 # The one module the simulator's camera and the vision loop share: the camera model.
-SHARED_CAMERA_MODEL = "swingstrike.vision.coords"
+SHARED_CAMERA_MODEL = "swingstrike.camera_model"
 
 
 def modules() -> Iterator[tuple[str, Path]]:
@@ -106,6 +106,16 @@ def test_the_pipeline_imports_the_simulator_only_where_still_known() -> None:
     found = {(name, _module_of(imp, known)) for name in sorted(pipeline)
              for imp in imported(known[name]) if _under(imp, "swingstrike.sim")}
     assert found == KNOWN_PIPELINE_SIM_IMPORTS
+
+
+def test_the_pipeline_never_imports_the_evaluation() -> None:
+    """Evaluation judges trials by the simulator's truth: nothing that decides may use it."""
+    known = dict(modules())
+    pipeline = {name for name in known if any(_under(name, p) for p in PIPELINE_PACKAGES)}
+    pipeline |= {f"swingstrike.procs.{p}" for p in PIPELINE_PROCS}
+    found = {(name, imp) for name in sorted(pipeline) for imp in imported(known[name])
+             if _under(imp, "swingstrike.evaluation")}
+    assert "swingstrike.evaluation.trials" in known and found == set()
 
 
 def test_the_simulator_and_the_vision_loop_share_only_the_camera_model() -> None:

@@ -20,7 +20,6 @@ from rich.console import Console
 from rich.table import Table
 
 from swingstrike.estimation.calibrate import CalibrationConfig, calibrate_stand
-from swingstrike.estimation.pseudo import CameraGeometry
 from swingstrike.msgs import BallObservations
 from swingstrike.runtime import topics
 from swingstrike.sim.config import load_stand_config
@@ -151,14 +150,9 @@ def run_calibrate(log: Path | None, out: Path, *, live_hub: str | None, duration
     stand_cfg = load_stand_config(stand)
     if rest1_m is None:
         rest1_m = tuple(stand_cfg.balls[0].rest_position_m[:2])  # type: ignore[assignment]
-    l_nominal = stand_cfg.world.string_length_m
     quad = tuple(b.quadratic_drag_kg_m / b.mass_kg for b in stand_cfg.balls)
-    depth = stand_cfg.camera.optical_centre_m[2] - (stand_cfg.world.pivot_height_m - l_nominal)
-    cfg = CalibrationConfig(tape_distance_m=tape_m, string_length_m=(l_nominal, l_nominal),
-                            depth_m=depth, quad_drag_per_m=quad,
-                            camera=CameraGeometry(width_px=stand_cfg.camera.width_px,
-                                                  height_px=stand_cfg.camera.height_px,
-                                                  pixel_pitch_mm=stand_cfg.camera.pixel_pitch_mm))
+    cfg = CalibrationConfig.of_stand(stand_cfg.description, tape_distance_m=tape_m,
+                                     quad_drag_per_m=quad)
     t0 = time.perf_counter()
     result = calibrate_stand(records, cfg)
     fit_s = time.perf_counter() - t0

@@ -58,6 +58,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
     log_dir = Path(args.log_dir or launch.supervisor.log_dir)
     run_id = time.strftime("run-%Y%m%d-%H%M%S")
     extra: dict[str, list[str]] = {}
+    stand = args.stand.resolve() if args.stand else launch.stand
+    if stand is not None:       # read it now: a bad stand is refused before anything starts
+        from swingstrike.sim.config import StandConfigError, load_stand_config
+
+        try:
+            load_stand_config(stand)
+        except StandConfigError as exc:
+            return refuse(str(exc))
+        if args.stand:
+            for p in launch.processes:
+                extra.setdefault(p.name, []).extend(["--stand", str(stand)])
     enable: tuple[str, ...] = ()
     if args.op is None:
         given = [flag for flag, value in (("--trials", args.trials), ("--seed", args.seed),
@@ -168,7 +179,9 @@ def _cmd_log_render(args: argparse.Namespace) -> int:
 def _cmd_replay(args: argparse.Namespace) -> int:
     from swingstrike.logs.segments import LogError, find_segments
     from swingstrike.tools.logs import consoles, report_error
-    from swingstrike.tools.replay import ReplayError, ReplayOptions, Selection, run_replay
+    from swingstrike.tools.replay import ReplayOptions, run_replay
+    from swingstrike.tools.replay_bus import ReplayError
+    from swingstrike.tools.replay_source import Selection
 
     console, err = consoles()
     try:
@@ -249,6 +262,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help=f"with --op: seed of the first trial (default {DEFAULT_SEED})")
     run.add_argument("--summary", type=Path, default=None,
                      help="with --op: write the JSON summary here")
+    run.add_argument("--stand", type=Path, default=None, metavar="FILE",
+                     help="the stand description every process reads (default: the launch "
+                     "file's [stand] file, else the packaged stand.toml)")
     run.add_argument("--set", action="append", default=None, metavar="PROC.KEY=VALUE",
                      help="override one param of one process (VALUE as JSON, else a plain "
                      "string), e.g. --set sim_stand.operation=calibration; checked against "

@@ -11,13 +11,9 @@ import numpy as np
 
 from swingstrike.estimation.model import MotionModel, positions
 from swingstrike.planning.geometry import StandGeometry, bisector_plane
-from swingstrike.planning.planner import (
-    Plan,
-    Refusal,
-    ball2_after_collision,
-    ball_centres,
-    post_impact_model,
-)
+from swingstrike.planning.outcome import ball2_after_collision, ball_centres, post_impact_model
+from swingstrike.planning.plan import Plan
+from swingstrike.refusal import Refusal
 
 _WHITE = (255, 255, 255)
 _GRID = (232, 232, 232)
@@ -211,7 +207,8 @@ def main(argv: Sequence[str] | None = None) -> None:
 
     from swingstrike.arm.puma560 import Puma560
     from swingstrike.tools.bench.planning import example_models, ready_configuration
-    from swingstrike.planning.planner import PlannerConfig, StrikePlanner
+    from swingstrike.planning.config import PlannerConfig
+    from swingstrike.planning.planner import StrikePlanner
 
     args = list(sys.argv[1:] if argv is None else argv)
     out = Path(args[0] if args else "docs/img")

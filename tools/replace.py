@@ -34,7 +34,9 @@ from swingstrike.msgs import Frame, Heartbeat, message_class
 from swingstrike.runtime import topics
 from swingstrike.runtime.bus import encoding_of
 from swingstrike.runtime.config import BusConfig
-from swingstrike.tools.replay import BusOutput, Replayer, ReplayError, ReplaySource, Selection
+from swingstrike.tools.replay import Replayer
+from swingstrike.tools.replay_bus import BusOutput, ReplayError
+from swingstrike.tools.replay_source import ReplaySource, Selection
 
 # What each replaceable process publishes (its outputs are compared, not replayed).
 PRODUCES: dict[str, tuple[str, ...]] = {
@@ -123,7 +125,7 @@ def _read(path: Path, patterns: list[re.Pattern[str]]) -> dict[str, list[tuple[i
 def compare_logs(recorded: Path, replayed: Path, outputs: list[str], tolerance: float,
                  t_from_ns: int = 0) -> list[TopicComparison]:
     """Match each output message by data time and compare (see module docstring)."""
-    from swingstrike.tools.replay import pattern_regex
+    from swingstrike.tools.replay_topics import pattern_regex
 
     pats = [pattern_regex(p) for p in outputs]
     old, new = _read(recorded, pats), _read(replayed, pats)
@@ -206,7 +208,7 @@ def run_replace(log: Path, procs: list[str], launch: Path, rate: float, toleranc
     outputs = [t for p in procs for t in PRODUCES[p]]
     probe = ReplaySource(log, Selection())
     present = {t.topic for t in probe.replayed}
-    from swingstrike.tools.replay import topic_matches
+    from swingstrike.tools.replay_topics import topic_matches
     exclude = tuple(p for p in (*outputs, "ss/sim/**", "ss/arm/setpoint", "ss/sequencer/**")
                     if any(topic_matches(p, t) for t in present))
     source = ReplaySource(log, Selection(exclude=exclude), scan=probe.scan)

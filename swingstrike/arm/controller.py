@@ -9,7 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from swingstrike.arm.puma560 import FloatArray, Puma560, RacketState
+from swingstrike.arm.puma560 import FloatArray, Puma560
+from swingstrike.arm.racket import RacketState
 from swingstrike.arm.puma560_config import N_JOINTS
 
 
@@ -164,6 +165,13 @@ class ArmController:
                               np.clip(q, self._q_min, self._q_max)))
         self._accepted += 1
         return True
+
+    def hold(self) -> None:
+        """Stop: drop the setpoints in flight and brake (at up to A) to a stop, holding
+        there as the watchdog does; a later setpoint resumes tracking."""
+        self._pending.clear()
+        if self._mode == "tracking":
+            self._mode = "watchdog"
 
     # ------------------------------------------------------------------ dynamics
     def _accel_bounds(self, h: float) -> tuple[FloatArray, FloatArray]:

@@ -13,6 +13,8 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from swingstrike.arm.puma560_config import N_JOINTS, Puma560Config
+from swingstrike.arm.racket import RacketState
+from swingstrike.refusal import Refusal, RefusalReason
 
 FloatArray = NDArray[np.float64]
 Frame = Literal["stand", "base"]
@@ -105,23 +107,6 @@ class RacketPose:
         return self.rotation[:, 2].copy()
 
 
-@dataclass(frozen=True, eq=False)
-class RacketState:
-    """Racket pose and twist: face centre velocity ``velocity_m_s`` (m/s) and angular
-    velocity ``angular_velocity_rad_s`` (rad/s), both in the same frame as the pose."""
-
-    position_m: FloatArray
-    rotation: FloatArray
-    velocity_m_s: FloatArray
-    angular_velocity_rad_s: FloatArray
-    plate_half_size_m: tuple[float, ...]
-
-    @property
-    def normal(self) -> FloatArray:
-        """Unit plate normal (racket z axis)."""
-        return self.rotation[:, 2].copy()
-
-
 class IkFailureReason(Enum):
     """Why inverse kinematics found no acceptable configuration."""
 
@@ -134,13 +119,29 @@ class IkFailureReason(Enum):
 
 @dataclass(frozen=True)
 class IkFailure:
-    """No configuration: ``reason`` and a sentence saying what was wrong."""
+    """No configuration: ``reason`` and a sentence saying what was wrong.
+
+    The IK's own result, not a :class:`~swingstrike.refusal.Refusal`: it is about one racket
+    pose, and its reasons are the solver's (NOT_CONVERGED is a numerical outcome, not a
+    reason to give a strike). The strike refusals it becomes are chosen by the caller
+    (:meth:`refusal`: the planner's "unreachable", the arm's "strike line unreachable")."""
 
     reason: IkFailureReason
     detail: str
 
     def __bool__(self) -> bool:
         return False
+
+    def refusal(self, where: str, unreachable: RefusalReason = RefusalReason.UNREACHABLE
+                ) -> Refusal:
+        """The strike refusal this failure at ``where`` gives: "where: detail", an
+        unreachable or unconverged pose as ``unreachable``, the rest by the same name."""
+        mapping = {IkFailureReason.UNREACHABLE: unreachable,
+                   IkFailureReason.JOINT_LIMIT: RefusalReason.JOINT_LIMIT,
+                   IkFailureReason.SINGULAR: RefusalReason.SINGULAR,
+                   IkFailureReason.INVALID_INPUT: RefusalReason.INVALID_INPUT,
+                   IkFailureReason.NOT_CONVERGED: unreachable}
+        return Refusal(mapping[self.reason], f"{where}: {self.detail}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -277,7 +278,8 @@ class Puma560:
         twist = self.jacobian(q, frame) @ np.asarray(dq, dtype=float).reshape(N_JOINTS)
         return RacketState(position_m=pose.position_m, rotation=pose.rotation,
                            velocity_m_s=twist[:3], angular_velocity_rad_s=twist[3:],
-                           plate_half_size_m=self.config.racket.plate_half_size_m)
+                           plate_half_size_m=self.config.racket.plate_half_size_m,
+                           plate_half_thickness_m=self.config.racket.plate_half_thickness_m)
 
     def racket_velocity(self, q: ArrayLike, dq: ArrayLike,
                         frame: Frame = "stand") -> tuple[FloatArray, FloatArray]:

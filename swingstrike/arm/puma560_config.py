@@ -1,16 +1,18 @@
-"""What a lab measures / configures for the PUMA-560: joint limits (rad, rad/s, rad/s^2,
-rad/s^3), the base placement in the stand frame (m, rad), the racket plate on the flange
-(m, rad) and the IK settings; frozen dataclasses that can all be given from TOML tables."""
+"""What a lab configures for the PUMA-560: joint limits (rad, rad/s, rad/s^2, rad/s^3) and
+the IK settings, with the base placement and the racket plate of the stand description
+(``swingstrike.stand``, re-exported here); frozen dataclasses that can all be given from
+TOML tables."""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields, is_dataclass
+from dataclasses import dataclass, field, fields, is_dataclass, replace
 from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
-import pinocchio as pin
+
+from swingstrike.stand import ArmBase, RacketPlate, packaged_stand
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from swingstrike.arm.puma560 import FloatArray
@@ -33,12 +35,13 @@ def _floats(value: Any, n: int, name: str) -> tuple[float, ...]:
     return out
 
 
-def _sub(cls: type[_T], value: Any) -> _T:
-    """Build a nested config dataclass from a TOML table (a dict) or pass one through."""
+def _sub(cls: type[_T], value: Any, default: _T | None = None) -> _T:
+    """Build a nested config dataclass from a TOML table (a dict) or pass one through; a
+    table over a ``default`` changes only the keys it gives."""
     if isinstance(value, cls):
         return value
     if isinstance(value, Mapping):
-        return cls(**value)
+        return replace(default, **value) if default is not None else cls(**value)
     raise ValueError(f"{cls.__name__}: expected a table, got {value!r}")
 
 
@@ -124,89 +127,6 @@ class JointLimits:
 
 
 @dataclass(frozen=True)
-class ArmBase:
-    """Placement of Corke's DH base frame O1XYZ in the stand frame (``[arm.base]``).
-
-    ``position_m`` is the DH base origin, which for ``p560`` (d1 = 0) is the shoulder: the
-    intersection of the joint 1 and joint 2 axes. ``yaw_rad`` rotates the base about the
-    stand z axis: base X = (cos yaw, sin yaw, 0). The physical mounting flange is
-    ``mount_to_shoulder_m`` below the shoulder (0.672 m in Corke's ``Puma560.py``); it is
-    documentation for whoever draws or places the arm, the kinematics do not use it.
-
-    Default: the column (joint 1 axis) 0.70 m from ball 1's rest position on the -y side,
-    40 deg round towards -x (at (-0.700, -0.536) in the stand frame, outside the camera's
-    field), base X pointing at ball 1's rest position (yaw 50 deg), shoulder 0.32 m above
-    the table, i.e. the mount 0.35 m below the table top (the arm stands on a pedestal
-    beside the table). Straight strikes along +y then pass beside the column instead of
-    towards it, which is what lets a 40 cm stroke fit in the arm's reach; see docs/arm.md,
-    "Base placement", for the coverage figures behind the choice.
-    """
-
-    position_m: tuple[float, ...] = (-0.700, -0.536, 0.32)
-    yaw_rad: float = 0.8727
-    mount_to_shoulder_m: float = 0.672
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "position_m", _floats(self.position_m, 3, "ArmBase.position_m"))
-        object.__setattr__(self, "yaw_rad", float(self.yaw_rad))
-        object.__setattr__(self, "mount_to_shoulder_m", float(self.mount_to_shoulder_m))
-        if not math.isfinite(self.yaw_rad):
-            raise ValueError("ArmBase.yaw_rad must be finite")
-
-    def transform(self) -> pin.SE3:
-        """The base frame's pose in the stand frame: p_stand = R p_base + t."""
-        c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
-        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        return pin.SE3(rot, np.array(self.position_m))
-
-
-@dataclass(frozen=True)
-class RacketPlate:
-    """The racket: a flat plate rigidly held at the flange (``[racket]``).
-
-    The racket frame is the flange frame (Corke's frame 6, at the wrist centre since
-    d6 = 0) moved by Tz(``tool_offset_m``) Ry(``normal_tilt_rad``): its origin, on the
-    flange axis, is the centre of the striking face; its z axis is the plate normal
-    (pointing away from the arm), tilted from the flange axis by ``normal_tilt_rad`` about
-    the flange y axis; its x/y axes span the face with half-sizes ``plate_half_size_m``.
-
-    Why a tilt (default 30 deg): with the normal along the flange axis the straight-wrist
-    posture (q5 = 0) is a singularity of the strike task (joints 4 and 6 both just spin
-    the plate about its normal) and strikes across the arm (normal towards +x, operations
-    2 and 3) need the wrist bent past its 100 deg limit; tilting the plate moves that
-    singularity out of the strike postures and makes the free rotation about the normal
-    (the paper fixes only the contact point and the normal) a real redundancy the IK uses.
-    0.15 m (gripper plus a short plate holder) lengthens the forward reach.
-    ``normal_tilt_rad = 0`` gives the plain face plate (then joint 6 alone is the free
-    rotation). Coverage figures for both: docs/arm.md.
-    """
-
-    tool_offset_m: float = 0.15
-    normal_tilt_rad: float = 0.5236
-    plate_half_size_m: tuple[float, ...] = (0.075, 0.050)
-    plate_half_thickness_m: float = 0.002
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "tool_offset_m", float(self.tool_offset_m))
-        object.__setattr__(self, "normal_tilt_rad", float(self.normal_tilt_rad))
-        object.__setattr__(self, "plate_half_size_m",
-                           _floats(self.plate_half_size_m, 2, "RacketPlate.plate_half_size_m"))
-        object.__setattr__(self, "plate_half_thickness_m", float(self.plate_half_thickness_m))
-        if not (math.isfinite(self.tool_offset_m) and self.tool_offset_m >= 0.0):
-            raise ValueError("RacketPlate.tool_offset_m must be finite and >= 0")
-        if not (math.isfinite(self.normal_tilt_rad) and abs(self.normal_tilt_rad) < math.pi):
-            raise ValueError("RacketPlate.normal_tilt_rad must be finite, |tilt| < pi")
-
-    def tool_transform(self) -> FloatArray:
-        """Racket frame in the flange frame (4x4): Tz(tool_offset) Ry(normal_tilt)."""
-        c, s = math.cos(self.normal_tilt_rad), math.sin(self.normal_tilt_rad)
-        t = np.eye(4)
-        t[:3, :3] = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-        t[2, 3] = self.tool_offset_m
-        return t
-
-
-@dataclass(frozen=True)
 class IkConfig:
     """Inverse kinematics settings.
 
@@ -234,15 +154,19 @@ class IkConfig:
 
 @dataclass(frozen=True)
 class Puma560Config:
-    """The whole arm model: base placement, racket, limits, IK settings."""
+    """The whole arm model: base placement, racket, limits, IK settings.
 
-    base: ArmBase = field(default_factory=ArmBase)
-    racket: RacketPlate = field(default_factory=RacketPlate)
+    The base placement and the racket are the stand's (``swingstrike.stand``): by default
+    the packaged stand's, and a TOML table for either changes only the keys it gives."""
+
+    base: ArmBase = field(default_factory=lambda: packaged_stand().arm_base)
+    racket: RacketPlate = field(default_factory=lambda: packaged_stand().racket)
     limits: JointLimits = field(default_factory=JointLimits)
     ik: IkConfig = field(default_factory=IkConfig)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "base", _sub(ArmBase, self.base))
-        object.__setattr__(self, "racket", _sub(RacketPlate, self.racket))
+        stand = packaged_stand()
+        object.__setattr__(self, "base", _sub(ArmBase, self.base, stand.arm_base))
+        object.__setattr__(self, "racket", _sub(RacketPlate, self.racket, stand.racket))
         object.__setattr__(self, "limits", _sub(JointLimits, self.limits))
         object.__setattr__(self, "ik", _sub(IkConfig, self.ik))

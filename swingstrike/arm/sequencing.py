@@ -33,12 +33,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from swingstrike.arm.joint_motion import (JointState, JointTrajectory, approach_trajectory,
+                                          stop_motion)
 from swingstrike.arm.puma560 import Puma560
 from swingstrike.arm.stand_arm import ready_configuration
-from swingstrike.arm.strike_trajectory import (JointState, JointTrajectory, Refusal,
-                                               StrikeMotion, StrikeTrajectoryConfig,
-                                               approach_trajectory, plan_strike_motion,
-                                               stop_motion)
+from swingstrike.arm.strike_trajectory import (StrikeMotion, StrikeTrajectoryConfig,
+                                               plan_strike_motion)
+from swingstrike.refusal import Refusal
 
 EXECUTING = ("wait", "to_p0", "hold", "strike")
 """The phases of a plan being executed (a withdrawal or a stale estimate stops them)."""

@@ -1,6 +1,6 @@
 """A not-a-knot cubic spline through joint samples: q(s) and its first three derivatives.
 
-The strike path's q(s) (swingstrike.arm.strike_trajectory.StrikePath) is a C2 cubic
+The strike path's q(s) (swingstrike.arm.strike_path.StrikePath) is a C2 cubic
 through the IK solutions at a few dozen arc-length samples. This is that spline, written
 out (scipy.interpolate's CubicSpline with its default "not-a-knot" ends gives the same
 curve; tests/arm/test_spline.py checks it to 1e-12): importing scipy.interpolate costs

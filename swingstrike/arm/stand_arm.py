@@ -1,29 +1,21 @@
-"""The arm of a stand file: ``Puma560`` built from its [arm.base] and [racket] tables."""
+"""The arm of a stand: ``Puma560`` placed and tooled as the stand description says."""
 
 from __future__ import annotations
 
-import tomllib
-from dataclasses import fields
 from pathlib import Path
 
-from swingstrike.arm.puma560 import Puma560
-from swingstrike.arm.puma560_config import ArmBase, Puma560Config, RacketPlate
-from swingstrike.resources import default_stand
+import numpy as np
 
-DEFAULT_STAND = default_stand()
+from swingstrike.arm.puma560 import Puma560
+from swingstrike.arm.puma560_config import Puma560Config
+from swingstrike.stand import load_stand
 
 
 def load_arm(stand_path: str | Path | None = None) -> Puma560:
-    """The PUMA-560 placed and tooled as the stand file says (default: the packaged stand)."""
-    raw = tomllib.loads(Path(stand_path or DEFAULT_STAND).read_text())
-
-    def pick(cls: type, table: dict) -> dict:
-        names = {f.name for f in fields(cls)}
-        return {k: (tuple(v) if isinstance(v, list) else v) for k, v in table.items() if k in names}
-
-    base = ArmBase(**pick(ArmBase, raw.get("arm", {}).get("base", {})))
-    racket = RacketPlate(**pick(RacketPlate, raw.get("racket", {})))
-    return Puma560(Puma560Config(base=base, racket=racket))
+    """The PUMA-560 with the [arm.base] and [racket] of a stand.toml (default: the packaged
+    stand); swingstrike.stand.StandError says what is wrong with the file."""
+    stand = load_stand(stand_path)
+    return Puma560(Puma560Config(base=stand.arm_base, racket=stand.racket))
 
 
 # The ready pose: where the racket waits between strikes, clear of both balls' swings
@@ -34,10 +26,8 @@ READY_NORMAL = (0.0, 1.0, 0.0)
 NOMINAL_SEED = (0.0, 0.6, -2.3, 0.0, -0.6, 0.0)
 
 
-def ready_configuration(arm: Puma560) -> "np.ndarray":
+def ready_configuration(arm: Puma560) -> np.ndarray:
     """Joint angles of the ready pose (closed-form IK nearest the nominal elbow-up seed)."""
-    import numpy as np
-
     sol = arm.ik(np.array(READY_CONTACT_M), np.array(READY_NORMAL), np.array(NOMINAL_SEED))
     q = getattr(sol, "q", None)
     if q is None:

@@ -16,7 +16,7 @@ __getattr__, __dir__ = lazy_exports(__name__, {
               "positions", "state_at"],
     "nonlinear": ["NonlinearConfig", "NonlinearFitResult", "NonlinearTrack", "NotPhysical",
                   "fit_nonlinear", "nonlinear_model"],
-    "pseudo": ["BallCalibration", "CameraGeometry", "PseudoConfig", "PseudoMap",
+    "pseudo": ["BallCalibration", "PseudoConfig", "PseudoMap",
                "k_phi_from_rest_images"],
 })
 

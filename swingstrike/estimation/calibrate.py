@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from math import cos, floor, log10, sin, sqrt
 from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares
 
-from swingstrike.estimation.pseudo import BallCalibration, CameraGeometry, k_phi_from_rest_images
+from swingstrike.camera_model import CameraGeometry
+from swingstrike.estimation.pseudo import BallCalibration, k_phi_from_rest_images
+from swingstrike.stand import StandDescription, packaged_stand
 
 
 @dataclass(frozen=True)
@@ -20,7 +22,9 @@ class CalibrationConfig:
     tape_distance_m: distance between the two rest positions, measured with a tape
       (the stand x axis runs along it, from ball 1 to ball 2).
     string_length_m, depth_m: l of each ball (pivot to ball centre) and the vertical
-      distance from the camera's optical centre to the rest positions, D0 (stand.toml).
+      distance from the camera's optical centre to the rest positions, D0.
+    These four (and ``camera``) are the stand description's: :meth:`of_stand` takes them from
+    one, and the defaults are the packaged stand's.
     principal_x_mm, principal_y_mm: image of the optical axis (image centre: 0, 0).
     perspective: correct the fitted rest images for the ball's mean rise on its sphere
       during the calibration swing (see :func:`calibrate_stand`).
@@ -34,9 +38,10 @@ class CalibrationConfig:
       frequency scan (rad/s).
     """
 
-    tape_distance_m: float = 0.50
-    string_length_m: tuple[float, ...] = (2.20, 2.20)
-    depth_m: float = 2.20
+    tape_distance_m: float = field(default_factory=lambda: packaged_stand().tape_distance_m)
+    string_length_m: tuple[float, ...] = field(
+        default_factory=lambda: (packaged_stand().string_length_m,) * 2)
+    depth_m: float = field(default_factory=lambda: packaged_stand().rest_depth_m)
     principal_x_mm: float = 0.0
     principal_y_mm: float = 0.0
     perspective: bool = True
@@ -45,7 +50,16 @@ class CalibrationConfig:
     alpha_guess_per_s: float = 0.005
     omega_min: float = 1.0
     omega_max: float = 4.0
-    camera: CameraGeometry = field(default_factory=CameraGeometry)
+    camera: CameraGeometry = field(default_factory=CameraGeometry.packaged)
+
+    @classmethod
+    def of_stand(cls, stand: StandDescription, **settings: Any) -> CalibrationConfig:
+        """The measured inputs of a stand description; ``settings`` set any field (a tape
+        distance measured today, the fit's own settings)."""
+        return replace(cls(tape_distance_m=stand.tape_distance_m,
+                           string_length_m=(stand.string_length_m,) * 2,
+                           depth_m=stand.rest_depth_m, camera=CameraGeometry.of(stand.camera)),
+                       **settings)
 
 
 @dataclass(frozen=True)

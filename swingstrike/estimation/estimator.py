@@ -25,7 +25,8 @@ from swingstrike.estimation.nonlinear import (
     NotPhysical,
     nonlinear_model,
 )
-from swingstrike.estimation.pseudo import BallCalibration, CameraGeometry, PseudoConfig, PseudoMap
+from swingstrike.camera_model import CameraGeometry
+from swingstrike.estimation.pseudo import BallCalibration, PseudoConfig, PseudoMap
 
 MODEL_KINDS = ("linear", "nonlinear", "auto")
 
@@ -74,7 +75,7 @@ class EstimatorConfig:
     linear: LinearFitConfig = field(default_factory=LinearFitConfig)
     nonlinear: NonlinearConfig = field(default_factory=NonlinearConfig)
     pseudo: PseudoConfig = field(default_factory=PseudoConfig)
-    camera: CameraGeometry = field(default_factory=CameraGeometry)
+    camera: CameraGeometry = field(default_factory=CameraGeometry.packaged)
 
     def __post_init__(self) -> None:
         if self.model_kind not in MODEL_KINDS:

@@ -7,22 +7,7 @@ from math import atan2, cos, hypot, sin, sqrt
 
 import numpy as np
 
-
-@dataclass(frozen=True)
-class CameraGeometry:
-    """The image field and where the optical axis meets the stand (docs/conventions.md).
-
-    Pixel (col, row) floats, row 0 at the top; centred indices j1 = col - W/2,
-    j2 = row - H/2; image-plane millimetres x' = j1 sp, y' = -j2 sp. ``axis_x_m``,
-    ``axis_y_m``: stand-frame horizontal position of the optical axis (the stand origin is
-    defined directly below the optical centre, so 0, 0 unless a mounting offset is known).
-    """
-
-    width_px: int = 350
-    height_px: int = 270
-    pixel_pitch_mm: float = 0.017
-    axis_x_m: float = 0.0
-    axis_y_m: float = 0.0
+from swingstrike.camera_model import CameraGeometry
 
 
 @dataclass(frozen=True)
@@ -112,7 +97,7 @@ class PseudoMap:
     def __init__(self, calibration: BallCalibration, camera: CameraGeometry | None = None,
                  config: PseudoConfig | None = None) -> None:
         self.calibration = calibration
-        self.camera = camera or CameraGeometry()
+        self.camera = camera or CameraGeometry.packaged()
         self.config = config or PseudoConfig()
         c = calibration
         self._k = c.k_m_per_mm
@@ -120,9 +105,6 @@ class PseudoMap:
         self._sin = sin(c.phi_rad)
         self._a = c.a_mm
         self._b = c.b_mm
-        self._sp = self.camera.pixel_pitch_mm
-        self._half_w = 0.5 * self.camera.width_px
-        self._half_h = 0.5 * self.camera.height_px
         self._rx = c.rest_x_m - self.camera.axis_x_m
         self._ry = c.rest_y_m - self.camera.axis_y_m
         self._l = c.string_length_m
@@ -135,11 +117,11 @@ class PseudoMap:
 
     def image_mm(self, col_px: float, row_px: float) -> tuple[float, float]:
         """Image-plane mm of pixel centre (col, row): x' = (col - W/2) sp, y' = -(row - H/2) sp."""
-        return (col_px - self._half_w) * self._sp, -(row_px - self._half_h) * self._sp
+        return self.camera.image_plane_mm(col_px, row_px)
 
     def pixel_of_image_mm(self, x_mm: float, y_mm: float) -> tuple[float, float]:
         """Pixel centre (col, row) of image-plane mm (x', y'); inverse of :meth:`image_mm`."""
-        return x_mm / self._sp + self._half_w, -y_mm / self._sp + self._half_h
+        return self.camera.pixel_of_image_plane(x_mm, y_mm)
 
     def deflection_of_image_mm(self, x_mm: float, y_mm: float) -> tuple[float, float]:
         """Pseudo-measurement (dx, dy) m of image point (x', y') mm: (4.1), then perspective."""
@@ -202,8 +184,8 @@ class PseudoMap:
 
     def deflections(self, col_px: np.ndarray, row_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Vectorised :meth:`deflection`: arrays of col, row px -> arrays dx, dy m."""
-        x_mm = (np.asarray(col_px, dtype=float) - self._half_w) * self._sp
-        y_mm = -(np.asarray(row_px, dtype=float) - self._half_h) * self._sp
+        x_mm, y_mm = self.camera.image_plane_mm(np.asarray(col_px, dtype=float),
+                                                np.asarray(row_px, dtype=float))
         ex = x_mm - self._a
         ey = y_mm - self._b
         dx = self._k * (ex * self._cos + ey * self._sin)
@@ -232,7 +214,7 @@ class PseudoMap:
             dy = (self._ry + dy) * s - self._ry
         x_mm = self._a + (dx * self._cos - dy * self._sin) / self._k
         y_mm = self._b + (dx * self._sin + dy * self._cos) / self._k
-        return x_mm / self._sp + self._half_w, -y_mm / self._sp + self._half_h
+        return self.camera.pixel_of_image_plane(x_mm, y_mm)
 
 
 def k_phi_from_rest_images(a1_mm: float, b1_mm: float, a2_mm: float, b2_mm: float,

@@ -28,9 +28,9 @@ class FrameRestorer:
 
     The recorder writes each camera field's pixels once: in the foxglove.RawImage on
     ss/camera/NAME/image, followed by the swingstrike.Frame on ss/camera/NAME/frames with an
-    empty ``data`` and the same log_time and publish_time (procs/recorder.py). Feed this the
-    image messages (``add_image``) and it rebuilds each header-only frame (``restore``) as the
-    grabber published it, byte for byte. Frames that carry their pixels pass unchanged.
+    empty ``data`` and the same log_time and publish_time (swingstrike.logs.samples). Feed
+    this the image messages (``add_image``) and it rebuilds each header-only frame
+    (``restore``) as the grabber published it, byte for byte. Frames that carry their pixels pass unchanged.
     Decodes with the log's own schemas.
     """
 

@@ -2,7 +2,7 @@
 
 A run's log is one or more segment files in the run directory: ``<run-id>.mcap``, then
 ``<run-id>.1.mcap``, ``<run-id>.2.mcap``, ... when the recorder was restarted during the run
-(a restarted recorder never overwrites what its predecessor wrote; procs/recorder.py).
+(a restarted recorder never overwrites what its predecessor wrote; swingstrike.logs.writer).
 :func:`segment_path` names them and :func:`find_segments` finds them; every tool that reads
 a run's log goes through these.
 """

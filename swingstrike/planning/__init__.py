@@ -1,14 +1,16 @@
 """Strike planning (paper sections 5 and 6): strike times, aiming, racket pose, time budget.
 
-The names below are imported on first use (swingstrike.lazy).
+The names below are imported on first use (swingstrike.lazy). A refusal (of a plan or of a
+strike motion) is swingstrike.refusal's Refusal.
 """
 
 from swingstrike.lazy import lazy_exports
 
 __getattr__, __dir__ = lazy_exports(__name__, {
     "geometry": ["BallGeometry", "ImpactConfig", "StandGeometry"],
-    "planner": ["ExpectedErrors", "ModelRef", "Plan", "PlannerConfig", "Refusal",
-                "RefusalReason", "StrikePlanner"],
+    "config": ["PlannerConfig"],
+    "plan": ["ExpectedErrors", "ModelRef", "Plan"],
+    "planner": ["StrikePlanner"],
     "strike_time": ["Root", "StrikeTimeConfig", "TauTable"],
 })
 

@@ -10,6 +10,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from swingstrike.stand import StandDescription, packaged_stand
+
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from swingstrike.arm.puma560 import Puma560
     from swingstrike.sim.config import StandConfig
@@ -79,20 +81,16 @@ class StandGeometry:
 
     @classmethod
     def default(cls) -> StandGeometry:
-        """The stand of docs/conventions.md and stand.toml (without reading the file)."""
-        return cls(balls=(BallGeometry((-0.25, 0.0, 0.20), 2.20, 0.0335),
-                          BallGeometry((0.25, 0.0, 0.1999), 2.2001, 0.0335)),
-                   targets_m={"target": (-0.25, 0.45, 0.20), "combo": (0.52, 0.04, 0.20)},
-                   target_radius_m=0.020)
+        """The packaged stand's geometry (swingstrike.stand.packaged_stand)."""
+        return cls.from_description(packaged_stand())
 
     @classmethod
-    def from_stand_config(cls, stand: StandConfig) -> StandGeometry:
-        """From an already loaded ``swingstrike.sim.config.StandConfig`` (no I/O here)."""
-        balls = tuple(BallGeometry(stand.hanging_position_m(i), stand.string_length_m(i),
-                                   stand.balls[i].radius_m) for i in range(2))
-        targets = {name: op.target_position_m for name, op in stand.operations.items()
-                   if op.target_position_m is not None}
-        return cls(balls=(balls[0], balls[1]), targets_m=targets,
+    def from_description(cls, stand: StandDescription) -> StandGeometry:
+        """From a stand description: what a lab measured (rest positions, the nominal string
+        length, the ball diameters, the target's places and size); no I/O here."""
+        balls = tuple(BallGeometry(b.rest_position_m, stand.string_length_m, b.radius_m)
+                      for b in stand.balls)
+        return cls(balls=(balls[0], balls[1]), targets_m=stand.target.positions_m,
                    target_radius_m=stand.target.radius_m)
 
 

@@ -17,6 +17,7 @@ from swingstrike.estimation.model import (
     state_at,
 )
 from swingstrike.planning.roots import bracketed_root
+from swingstrike.stand import packaged_stand
 
 OPERATIONS = ("target", "ball", "combo")
 
@@ -60,11 +61,14 @@ class TauTable:
         return float(np.interp(distance_m, self.distances_m, self.taus_s))
 
     @classmethod
-    def physical(cls, ball_speed_m_s: float = 1.0, contact_distance_m: float = 0.067,
+    def physical(cls, ball_speed_m_s: float = 1.0, contact_distance_m: float | None = None,
                  tau_max_s: float = 0.3, d_max_m: float = 1.0, n: int = 21) -> TauTable:
         """Default: the bat ball's flight to contact at ``ball_speed_m_s``,
         tau(d) = min(tau_max, max(0, d - 2R) / v) (2R = ``contact_distance_m``, the centre
-        distance at contact), on n breakpoints over [0, d_max]."""
+        distance at contact; default: the packaged stand's ball diameter), on n breakpoints
+        over [0, d_max]."""
+        if contact_distance_m is None:
+            contact_distance_m = packaged_stand().balls[0].diameter_m
         d = np.linspace(0.0, d_max_m, n)
         tau = np.clip((d - contact_distance_m) / ball_speed_m_s, 0.0, tau_max_s)
         return cls(tuple(d.tolist()), tuple(tau.tolist()))

@@ -74,6 +74,7 @@ class LaunchConfig:
     supervisor: SupervisorConfig
     processes: tuple[ProcessConfig, ...]
     raw: dict[str, Any]
+    stand: Path | None = None       # [stand] file: the run's stand description (None: packaged)
 
     def process(self, name: str) -> ProcessConfig:
         for p in self.processes:
@@ -198,4 +199,18 @@ def load_launch(path: str | Path) -> LaunchConfig:
     unknown = sorted(set(raw) - {"bus", "supervisor", "cores", "defaults", "process", "stand"})
     if unknown:
         raise LaunchError(f"{path}: unknown table(s) {', '.join(unknown)}")
-    return LaunchConfig(path=path, bus=bus, supervisor=sup, processes=tuple(procs), raw=raw)
+    return LaunchConfig(path=path, bus=bus, supervisor=sup, processes=tuple(procs), raw=raw,
+                        stand=_stand_file(raw.get("stand", {}), path))
+
+
+def _stand_file(table: Any, path: Path) -> Path | None:
+    """``[stand] file``: the stand description every process of the run reads (a path
+    relative to the launch file); unset: the packaged stand."""
+    if not isinstance(table, dict) or set(table) - {"file"}:
+        raise LaunchError(f"{path} [stand]: only the key 'file' is valid "
+                          "(the stand description, relative to this launch file)")
+    if "file" not in table:
+        return None
+    if not isinstance(table["file"], str) or not table["file"]:
+        raise LaunchError(f"{path} [stand] file: must be a path, got {table['file']!r}")
+    return (path.parent / table["file"]).resolve()

@@ -73,7 +73,10 @@ def process_main(setup: Setup, argv: Sequence[str] | None = None, *,
     (swingstrike.runtime.params), before the node is built: an invalid one is a one-line
     error and exit status 2. ``setup(node, params)`` gets them checked and completed (every
     declared key, of its type), wires the process (subscriptions, timers) and may return an
-    object with a ``close()`` that is called before the session closes. Exit status: 0 on
+    object with a ``close()`` that is called before the session closes. A process that
+    declares a ``stand`` param and sets none gets the run's stand description: ``--stand``,
+    else the launch file's ``[stand] file`` (else its own default, the packaged stand).
+    Exit status: 0 on
     a clean stop, 2 on a configuration error, 1 when setup fails.
     """
     parser = argparse.ArgumentParser()
@@ -83,6 +86,8 @@ def process_main(setup: Setup, argv: Sequence[str] | None = None, *,
     parser.add_argument("--run-id", default="run", help="this run's name (log file stem)")
     parser.add_argument("--param", action="append", default=[], metavar="KEY=JSON",
                         help="override one of the process's params (value as JSON)")
+    parser.add_argument("--stand", default=None, metavar="FILE",
+                        help="the run's stand description (overrides the launch file's)")
     args = parser.parse_args(argv)
     try:
         launch = load_launch(args.launch)
@@ -102,6 +107,9 @@ def process_main(setup: Setup, argv: Sequence[str] | None = None, *,
             if module is None:
                 raise LaunchError(f"{args.name}: cannot tell which module declares its params")
             params = declared_params(module)
+        stand = args.stand or launch.stand
+        if stand is not None and "stand" in params.params and values.get("stand") is None:
+            values["stand"] = str(stand)       # the run's stand, unless this process has its own
         checked = params.check(values, process=settings.name)
     except LaunchError as exc:
         return refuse_start(str(exc))

@@ -10,8 +10,9 @@ from typing import Any
 import cv2
 import numpy as np
 
+from swingstrike.camera_model import image_plane_mm, pixel_of_image_plane
 from swingstrike.sim import render_kernels
-from swingstrike.vision.coords import image_plane_mm, pixel_of_image_plane
+from swingstrike.stand import CameraMount, packaged_stand
 
 # Mean of mu = sqrt(1 - (d/rho)^2) over a disc of radius rho: the shading term is
 # centred on it so that ``ball_grey`` is the disc's mean grey.
@@ -19,6 +20,8 @@ _MEAN_MU = 2.0 / 3.0
 # Strings are clipped where they come this close (m, along the optical axis) to the
 # camera's plane; their pivots lie in it, i.e. at infinity in the image.
 _STRING_MIN_DEPTH_M = 0.3
+# The defaults of the mounting fields: the packaged stand's camera.
+_MOUNT = packaged_stand().camera
 
 
 @dataclass(frozen=True)
@@ -26,15 +29,15 @@ class CameraConfig:
     """The simulated camera, its mounting and what it sees (docs/conventions.md).
 
     Every field can be set from the ``[camera]`` TOML table as ``CameraConfig(**table)``;
-    the names of the stand's mounting keys (``optical_centre_m``, ``yaw_rad``,
-    ``width_px``, ``height_px``, ``pixel_pitch_mm``, ``focal_length_mm``,
-    ``field_rate_hz``) are those of ``swingstrike/data/stand.toml`` and the defaults
-    equal its values.
+    the mounting fields (``optical_centre_m``, ``yaw_rad``, ``width_px``, ``height_px``,
+    ``pixel_pitch_mm``, ``focal_length_mm``, ``field_rate_hz``) are those of the stand
+    description's camera mount (``swingstrike.stand.CameraMount``; :meth:`of` builds one
+    from a mount) and default to the packaged stand's, as does the ball diameter.
 
     Geometry (SI, stand frame Oxyz):
       width_px, height_px: the field (fields of one parity), 350 x 270.
       field_rate_hz: fields per second (25 on the paper's stand; anything up to kHz).
-      pixel_pitch_mm: sp, 0.017 mm.
+      pixel_pitch_mm: sp (0.017 mm on the paper's stand).
       focal_length_mm: f; f/sp = 659 px, so a 67 mm ball at 2.20 m depth images at
         ~20 px and the field covers ~1.17 m x 0.90 m at rest height.
       optical_centre_m: where the lens really is (nominally (0, 0, 2.40); the real
@@ -66,16 +69,16 @@ class CameraConfig:
         half a field row tall, from r + parity/2 to r + parity/2 + 1/2.
     """
 
-    width_px: int = 350
-    height_px: int = 270
-    field_rate_hz: float = 25.0
-    pixel_pitch_mm: float = 0.017
-    focal_length_mm: float = 11.2
-    optical_centre_m: tuple[float, float, float] = (0.004, -0.003, 2.40)
-    yaw_rad: float = 0.012
+    width_px: int = _MOUNT.width_px
+    height_px: int = _MOUNT.height_px
+    field_rate_hz: float = _MOUNT.field_rate_hz
+    pixel_pitch_mm: float = _MOUNT.pixel_pitch_mm
+    focal_length_mm: float = _MOUNT.focal_length_mm
+    optical_centre_m: tuple[float, float, float] = _MOUNT.optical_centre_m
+    yaw_rad: float = _MOUNT.yaw_rad
     tilt_rad: tuple[float, float] = (0.0, 0.0)
     principal_offset_px: tuple[float, float] = (0.0, 0.0)
-    ball_diameter_m: float = 0.067
+    ball_diameter_m: float = packaged_stand().balls[0].diameter_m
     background_grey: float = 200.0
     background_texture_grey: float = 3.0
     vignetting: float = 0.04
@@ -89,6 +92,20 @@ class CameraConfig:
     timestamp_jitter_s: float = 1e-4
     interlace: bool = False
     field_parity: int = 0
+
+    @classmethod
+    def of(cls, mount: CameraMount, **sensor: Any) -> CameraConfig:
+        """The simulated camera of a stand's camera mount, with the sensor and scene settings
+        ``sensor`` (any other field of this class; a mounting field there is an error)."""
+        mounting = {f.name for f in fields(CameraMount)}
+        clash = sorted(mounting & set(sensor))
+        if clash:
+            raise ValueError(f"CameraConfig.of: {', '.join(clash)} belong to the camera mount")
+        return cls(**{name: getattr(mount, name) for name in mounting}, **sensor)
+
+    def mount(self) -> CameraMount:
+        """This camera's mounting as the stand description states it."""
+        return CameraMount(**{f.name: getattr(self, f.name) for f in fields(CameraMount)})
 
     def __post_init__(self) -> None:
         # TOML gives lists for arrays: store tuples so the config stays hashable.

@@ -1,15 +1,24 @@
-"""The stand configuration: stand.toml -> typed, validated dataclasses."""
+"""The simulated stand's configuration: stand.toml -> typed, validated dataclasses (the
+world's physics on top of the stand description of ``swingstrike.stand``)."""
 
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
 from swingstrike.resources import default_stand
+from swingstrike.stand import (
+    ArmBase,
+    CameraMount,
+    RacketPlate,
+    StandDescription,
+    StandError,
+    parse_stand,
+    read_stand_toml,
+)
 
 Vec3 = tuple[float, float, float]
 Pair = tuple[float, float]
@@ -17,24 +26,26 @@ Pair = tuple[float, float]
 DEFAULT_STAND_PATH = default_stand()
 
 
-class StandConfigError(ValueError):
-    """stand.toml is missing, unreadable or has an invalid entry; the message says which."""
+#: stand.toml is missing, unreadable or has an invalid entry; the message says which (one
+#: error for the description and the simulated world's tables alike).
+StandConfigError = StandError
 
 
 @dataclass(frozen=True)
 class WorldConfig:
     """Stand-wide physics constants.
 
-    ``string_length_m`` is the nominal pivot-to-ball-centre distance l; each ball's own
+    ``pivot_height_m`` and ``string_length_m`` (the nominal pivot-to-ball-centre distance
+    l) are the stand description's (``swingstrike.stand``, the same keys); each ball's own
     length is ``string_length_m + BallConfig.string_extra_m``. ``impact_duration_s`` is
     the contact time of an impact: during it the standing tension (~ m g) cancels an
     inward radial velocity up to g * impact_duration_s, so only a harder push towards
     the pivot slackens the string.
     """
 
+    pivot_height_m: float
+    string_length_m: float
     gravity_m_s2: float = 9.8156
-    pivot_height_m: float = 2.40
-    string_length_m: float = 2.20
     dt_max_s: float = 0.001
     impact_duration_s: float = 0.004
 
@@ -50,8 +61,8 @@ class BallConfig:
     """
 
     rest_position_m: Vec3
+    diameter_m: float
     mass_kg: float = 0.057
-    diameter_m: float = 0.067
     spin_inertia_factor: float = 0.55
     string_extra_m: float = 0.0
     linear_drag_alpha_per_s: float = 0.005
@@ -126,37 +137,9 @@ class OperationConfig:
 
 
 @dataclass(frozen=True)
-class RacketPlateConfig:
-    """The racket plate's size, for whoever fills ``RacketState`` (the arm model)."""
-
-    plate_half_size_m: Pair = (0.075, 0.050)
-    plate_half_thickness_m: float = 0.002
-
-
-@dataclass(frozen=True)
-class ArmBaseConfig:
-    """The arm's base frame O1XYZ in the stand frame: origin and yaw about z."""
-
-    position_m: Vec3 = (-0.25, -0.70, 0.0)
-    yaw_rad: float = math.pi / 2
-
-
-@dataclass(frozen=True)
-class CameraMountConfig:
-    """The camera's mounting and field geometry (docs/conventions.md)."""
-
-    optical_centre_m: Vec3 = (0.0, 0.0, 2.40)
-    yaw_rad: float = 0.0
-    width_px: int = 350
-    height_px: int = 270
-    pixel_pitch_mm: float = 0.017
-    focal_length_mm: float = 11.2
-    field_rate_hz: float = 25.0
-
-
-@dataclass(frozen=True)
 class StandConfig:
-    """The whole stand: physics, impacts, target, trial draws, arm base and camera."""
+    """The simulated stand: the world's physics, impacts, target, trial draws, plus the
+    stand description (``swingstrike.stand``) the world is built to match."""
 
     world: WorldConfig
     balls: tuple[BallConfig, BallConfig]
@@ -165,9 +148,22 @@ class StandConfig:
     string_radius_m: float
     target: TargetConfig
     operations: Mapping[str, OperationConfig]
-    racket: RacketPlateConfig
-    arm_base: ArmBaseConfig
-    camera: CameraMountConfig
+    description: StandDescription
+
+    @property
+    def camera(self) -> CameraMount:
+        """The camera mounting and field geometry of the stand description."""
+        return self.description.camera
+
+    @property
+    def racket(self) -> RacketPlate:
+        """The racket plate of the stand description."""
+        return self.description.racket
+
+    @property
+    def arm_base(self) -> ArmBase:
+        """The arm's base placement of the stand description."""
+        return self.description.arm_base
 
     def string_length_m(self, ball: int) -> float:
         """Pivot-to-centre distance l_i of ball ``ball`` (0 or 1), in metres."""
@@ -299,6 +295,7 @@ def parse_stand_config(raw: Mapping[str, Any], where: str = "stand.toml") -> Sta
     if unknown:
         raise StandConfigError(f"{where}: unknown table(s) {', '.join(unknown)} "
                                f"(valid: {', '.join(_TOP_LEVEL)})")
+    description = parse_stand(raw, where)       # the measured part first: its errors are clearer
     world = _build(WorldConfig, raw.get("world", {}), f"{where} [world]")
     balls = []
     for key in ("ball1", "ball2"):
@@ -324,14 +321,12 @@ def parse_stand_config(raw: Mapping[str, Any], where: str = "stand.toml") -> Sta
            f"{where}: need at least one [operations.NAME] table")
     operations = {name: _build(OperationConfig, table, f"{where} [operations.{name}]",
                                name=name) for name, table in ops_raw.items()}
-    racket = _build(RacketPlateConfig, raw.get("racket", {}), f"{where} [racket]", strict=False)
     arm = raw.get("arm", {})
-    _check(isinstance(arm, dict), f"{where} [arm]: must be a table")
-    arm_base = _build(ArmBaseConfig, arm.get("base", {}), f"{where} [arm.base]", strict=False)
-    camera = _build(CameraMountConfig, raw.get("camera", {}), f"{where} [camera]", strict=False)
+    _check(isinstance(arm, dict) and set(arm) <= {"base"},
+           f"{where} [arm]: only the table [arm.base] is valid")
     cfg = StandConfig(world=world, balls=(balls[0], balls[1]), racket_contact=racket_contact,
                       ball_contact=ball_contact, string_radius_m=string_radius, target=target,
-                      operations=operations, racket=racket, arm_base=arm_base, camera=camera)
+                      operations=operations, description=description)
     _validate(cfg, where)
     return cfg
 
@@ -339,11 +334,5 @@ def parse_stand_config(raw: Mapping[str, Any], where: str = "stand.toml") -> Sta
 def load_stand_config(path: Path | None = None) -> StandConfig:
     """Load and validate stand.toml; ``None`` loads the packaged default
     (``swingstrike/data/stand.toml``). Raises StandConfigError with a one-line reason."""
-    path = DEFAULT_STAND_PATH if path is None else Path(path)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise StandConfigError(f"stand config not found: {path}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise StandConfigError(f"{path}: not valid TOML: {exc}") from None
-    return parse_stand_config(raw, str(path))
+    raw, where = read_stand_toml(path)
+    return parse_stand_config(raw, where)

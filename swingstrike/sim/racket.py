@@ -1,35 +1,9 @@
-"""The racket as the sim sees it: a moving flat plate given each step by the arm model."""
+"""The racket as the sim sees it: the arm's RacketState as a plate in plain floats."""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
-
-VecLike = Sequence[float]
-
-
-@dataclass(frozen=True)
-class RacketState:
-    """The racket plate at one instant, in the stand frame Oxyz.
-
-    The plate is a thin box centred at ``centre_m``: half-sizes ``half_size_m`` (m)
-    along ``axis_u`` and along ``normal x axis_u``, half-thickness
-    ``half_thickness_m`` along ``normal``. ``normal`` is the striking face's unit normal,
-    ``axis_u`` a unit vector in the plate's plane (both are re-orthonormalised).
-    Velocities are of the rigid plate: a point q moves at
-    ``velocity_m_s + angular_velocity_rad_s x (q - centre_m)``. The plate is kinematic
-    (the position-controlled arm is infinitely stiff for the ball).
-    Any 3-sequences (tuples, numpy arrays) are accepted.
-    """
-
-    centre_m: VecLike
-    normal: VecLike
-    axis_u: VecLike
-    half_size_m: tuple[float, float]
-    velocity_m_s: VecLike = (0.0, 0.0, 0.0)
-    angular_velocity_rad_s: VecLike = (0.0, 0.0, 0.0)
-    half_thickness_m: float = 0.002
+from swingstrike.arm.racket import RacketState
 
 
 def _rotate(vx: float, vy: float, vz: float, ax: float, ay: float, az: float,
@@ -51,7 +25,7 @@ class Plate:
                  "hu", "hw", "hn", "vx", "vy", "vz", "ox", "oy", "oz", "reach2")
 
     def __init__(self, racket: RacketState, dt_s: float = 0.0) -> None:
-        c, n, u = racket.centre_m, racket.normal, racket.axis_u
+        c, n, u = racket.position_m, racket.rotation[:, 2], racket.rotation[:, 0]
         v, o = racket.velocity_m_s, racket.angular_velocity_rad_s
         vx, vy, vz = float(v[0]), float(v[1]), float(v[2])
         ox, oy, oz = float(o[0]), float(o[1]), float(o[2])
@@ -79,8 +53,8 @@ class Plate:
         self.nx, self.ny, self.nz = nx, ny, nz
         self.ux, self.uy, self.uz = ux, uy, uz
         self.wx, self.wy, self.wz = ny * uz - nz * uy, nz * ux - nx * uz, nx * uy - ny * ux
-        self.hu, self.hw = float(racket.half_size_m[0]), float(racket.half_size_m[1])
-        self.hn = float(racket.half_thickness_m)
+        self.hu, self.hw = float(racket.plate_half_size_m[0]), float(racket.plate_half_size_m[1])
+        self.hn = float(racket.plate_half_thickness_m)
         self.vx, self.vy, self.vz = vx, vy, vz
         self.ox, self.oy, self.oz = ox, oy, oz
         self.reach2 = self.hu * self.hu + self.hw * self.hw + self.hn * self.hn

@@ -6,7 +6,7 @@ import enum
 from dataclasses import dataclass
 from typing import Literal, NamedTuple
 
-from swingstrike.vision.coords import centred_px, image_plane_mm
+from swingstrike.camera_model import centred_px, image_plane_mm
 
 Mode = Literal["search", "predicted", "lost", "out_of_view"]
 """How a ball was handled in a field (the bus's TrackMode):

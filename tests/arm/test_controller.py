@@ -83,15 +83,19 @@ def test_out_of_range_setpoints_are_clamped_into_the_limits() -> None:
     assert within_limits(s)
 
 
-def test_watchdog_brakes_to_a_hold_within_limits() -> None:
-    cfg = ControllerConfig(command_latency_s=0.02, watchdog_timeout_s=0.05)
-    ctl = ArmController(cfg, Q0, ARM)
-    # stream a fast ramp on joint 1, then stop sending
+def _stream_fast_ramp(ctl: ArmController, until_s: float) -> None:
+    """Stream a 2 rad/s ramp on joint 1 at 250 Hz from t = 0 to ``until_s``."""
     t = 0.0
-    while t < 0.5:
+    while t < until_s:
         ctl.step(t)
         ctl.command(t, Q0 + np.array([2.0 * t, 0, 0, 0, 0, 0]))
         t += 0.004
+
+
+def test_watchdog_brakes_to_a_hold_within_limits() -> None:
+    cfg = ControllerConfig(command_latency_s=0.02, watchdog_timeout_s=0.05)
+    ctl = ArmController(cfg, Q0, ARM)
+    _stream_fast_ramp(ctl, 0.5)   # then stop sending
     moving = ctl.step(0.52)
     assert moving.mode == "tracking" and abs(moving.dq[0]) > 1.0
     states = [ctl.step(0.52 + 0.002 * k) for k in range(1, 400)]
@@ -282,3 +286,19 @@ def test_the_at_rest_shortcut_agrees_with_looking_at_the_joints(compiled: bool) 
             assert ctl._at_rest() == looked, (t, ctl._mode)
             answers[looked] += 1
     assert answers[True] > 50 and answers[False] > 50     # both answers were checked
+
+
+def test_hold_drops_the_setpoints_in_flight_and_brakes_to_a_stop() -> None:
+    cfg = ControllerConfig(command_latency_s=0.02, watchdog_timeout_s=10.0)
+    ctl = ArmController(cfg, Q0, ARM)
+    _stream_fast_ramp(ctl, 0.5)
+    assert abs(ctl.step(0.5).dq[0]) > 1.0
+    ctl.hold()
+    states = [ctl.step(0.5 + 0.002 * k) for k in range(1, 200)]
+    assert all(within_limits(s) for s in states) and all(s.watchdog for s in states)
+    final = states[-1]
+    assert np.all(final.dq == 0.0)
+    # the setpoints sent before the hold never take effect: the arm stays where it stopped
+    np.testing.assert_array_equal(ctl.step(2.0).q, final.q)
+    assert ctl.command(2.0, final.q + 0.01)          # a fresh setpoint resumes tracking
+    assert ctl.step(2.1).mode == "tracking"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 import tomllib
 
 import numpy as np
@@ -21,11 +22,13 @@ from swingstrike.arm.puma560_config import (
     IkConfig,
     JointLimits,
     Puma560Config,
-    RacketPlate,
     config_to_dict,
 )
 
+from swingstrike.stand import packaged_stand
+
 DEG = math.pi / 180.0
+RACKET = packaged_stand().racket
 SEED = np.array([0.0, 0.6, -2.3, 0.0, -0.6, 0.0])
 
 
@@ -76,7 +79,7 @@ def test_corke_zero_pose_wrist_position() -> None:
 
 @pytest.mark.parametrize("tilt", [0.0, 0.5236, -1.0])
 def test_fk_equals_independent_dh(tilt: float) -> None:
-    arm = Puma560(Puma560Config(racket=RacketPlate(tool_offset_m=0.12, normal_tilt_rad=tilt)))
+    arm = Puma560(Puma560Config(racket=replace(RACKET, tool_offset_m=0.12, normal_tilt_rad=tilt)))
     rng = np.random.default_rng(1)
     for q in random_q(rng, arm, 200):
         ref = reference_fk(q, 0.12, tilt)
@@ -205,7 +208,7 @@ def test_ik_failure_reasons() -> None:
 
 def test_wrist_singularity_has_zero_task_margin_for_a_face_plate() -> None:
     """Normal along the flange axis: q5 = 0 aligns joints 4 and 6, the task loses rank."""
-    arm = Puma560(Puma560Config(racket=RacketPlate(normal_tilt_rad=0.0)))
+    arm = Puma560(Puma560Config(racket=replace(RACKET, normal_tilt_rad=0.0)))
     q = np.array([0.3, 0.5, -2.0, 0.4, 0.0, 0.2])
     assert arm.task_sigma_min(q) < 1e-9
     q[4] = 0.6
@@ -252,7 +255,8 @@ def test_config_from_toml_tables() -> None:
 
 
 def test_default_base_places_the_column_as_in_the_paper() -> None:
-    base = ArmBase()
+    base = Puma560Config().base
+    assert isinstance(base, ArmBase) and base == packaged_stand().arm_base
     rest = np.array([-0.25, 0.0, 0.20])
     d = math.hypot(base.position_m[0] - rest[0], base.position_m[1] - rest[1])
     assert d == pytest.approx(0.70, abs=0.005)

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from swingstrike.msgs import ArmSetpoint, ArmState, ExperimentCommand, MotionEstimate
-from swingstrike.planning.planner import Plan
+from swingstrike.planning.plan import Plan
 from swingstrike.procs import sequencer as seq_mod
 from swingstrike.procs.planner import plan_msg
 from swingstrike.arm.sequencing import LimitGuard

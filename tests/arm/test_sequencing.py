@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from swingstrike.arm.sequencing import CommittedPlan, StrikeSequencer
-from swingstrike.planning.planner import Plan
+from swingstrike.planning.plan import Plan
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "planning"))
 import plan_helpers as helpers  # noqa: E402

@@ -13,16 +13,14 @@ from hypothesis import strategies as st
 from swingstrike.tools.bench.arm import STREAM_RATE_HZ, ready_configuration, strike_cases
 from swingstrike.arm.controller import ArmController, ControllerConfig
 from swingstrike.arm.puma560 import Puma560
+from swingstrike.arm.joint_motion import JointState, stop_motion
 from swingstrike.arm.strike_trajectory import (
-    JointState,
-    Refusal,
-    RefusalReason,
     StrikeMotion,
     StrikeTrajectoryConfig,
     plan_strike_motion,
-    stop_motion,
     strike_configurations,
 )
+from swingstrike.refusal import Refusal, RefusalReason
 
 ARM = Puma560()
 LIM = ARM.limits
@@ -254,7 +252,7 @@ def test_stop_motion_brings_the_arm_to_rest_within_limits() -> None:
 
 def test_strike_configurations_refuses_unreachable_lines() -> None:
     r = strike_configurations(ARM, impact_m=[1.5, 0.0, 0.2], normal=[0, 1, 0], q_near=Q_READY)
-    assert isinstance(r, Refusal) and r.reason is RefusalReason.UNREACHABLE
+    assert isinstance(r, Refusal) and r.reason is RefusalReason.LINE_UNREACHABLE
 
 
 def _mutate(v: np.ndarray, how: str, rng: np.random.Generator) -> np.ndarray | list:

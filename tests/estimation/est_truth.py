@@ -8,7 +8,8 @@ from math import cos, sin, sqrt
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from swingstrike.estimation.pseudo import BallCalibration, CameraGeometry
+from swingstrike.camera_model import CameraGeometry
+from swingstrike.estimation.pseudo import BallCalibration
 
 L = 2.20
 ALPHA = 0.005
@@ -95,9 +96,10 @@ class Pinhole:
         return np.stack([self.focal_mm * (c * rx - s * ry) / depth,
                          self.focal_mm * (s * rx + c * ry) / depth], axis=1)
 
-    def pixels(self, p_xyz: np.ndarray, cam: CameraGeometry = CameraGeometry()) -> np.ndarray:
+    def pixels(self, p_xyz: np.ndarray, cam: CameraGeometry | None = None) -> np.ndarray:
         """Pixel centres (col, row) of stand points (n, 3)."""
         mm = self.image_mm(p_xyz)
+        cam = cam or CameraGeometry.packaged()
         return np.stack([mm[:, 0] / cam.pixel_pitch_mm + cam.width_px / 2,
                          -mm[:, 1] / cam.pixel_pitch_mm + cam.height_px / 2], axis=1)
 

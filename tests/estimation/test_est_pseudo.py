@@ -10,9 +10,9 @@ from estimation.est_truth import REST_Z, Pinhole, ball_xyz
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from swingstrike.camera_model import CameraGeometry
 from swingstrike.estimation.pseudo import (
     BallCalibration,
-    CameraGeometry,
     PseudoConfig,
     PseudoMap,
     k_phi_from_rest_images,
@@ -25,7 +25,7 @@ LINEAR = PseudoConfig(perspective=False)
 
 
 def test_linear_map_is_the_papers_formula() -> None:
-    m = PseudoMap(CAL, CameraGeometry(), LINEAR)
+    m = PseudoMap(CAL, CameraGeometry.packaged(), LINEAR)
     col, row = 101.25, 160.5
     x_mm = (col - 175.0) * 0.017
     y_mm = -(row - 135.0) * 0.017
@@ -37,7 +37,7 @@ def test_linear_map_is_the_papers_formula() -> None:
 
 def test_axes_follow_conventions() -> None:
     cal = BallCalibration(0.0, 0.0, 0.2, 0.0, 2.2, 0.0, 0.0, 0.005, 2.11)
-    m = PseudoMap(cal, CameraGeometry(), LINEAR)
+    m = PseudoMap(cal, CameraGeometry.packaged(), LINEAR)
     # the rest image (a, b) = (0, 0) is the centre of the 350 x 270 field
     assert m.deflection(175.0, 135.0) == pytest.approx((0.0, 0.0), abs=1e-15)
     dx, dy = m.deflection(185.0, 135.0)          # 10 px to the right: +x
@@ -49,7 +49,7 @@ def test_axes_follow_conventions() -> None:
 @settings(max_examples=60, deadline=None)
 @given(dx=st.floats(-0.6, 0.6), dy=st.floats(-0.6, 0.6), persp=st.booleans())
 def test_inverse_round_trip(dx: float, dy: float, persp: bool) -> None:
-    m = PseudoMap(CAL, CameraGeometry(), PseudoConfig(perspective=persp))
+    m = PseudoMap(CAL, CameraGeometry.packaged(), PseudoConfig(perspective=persp))
     col, row = m.pixel(dx, dy)
     back = m.deflection(col, row)
     assert back == pytest.approx((dx, dy), abs=1e-11)
@@ -63,7 +63,7 @@ def test_inverse_round_trip(dx: float, dy: float, persp: bool) -> None:
 def test_perspective_correction_against_a_pinhole_camera() -> None:
     cam = Pinhole(phi=0.03, cx=0.01, cy=-0.02)
     cal = cam.calibration(-0.25, 0.0)
-    geometry = CameraGeometry(axis_x_m=0.01, axis_y_m=-0.02)
+    geometry = CameraGeometry.packaged(axis_x_m=0.01, axis_y_m=-0.02)
     ang = np.linspace(0.0, 2 * np.pi, 24, endpoint=False)
     defl = np.concatenate([r * np.stack([np.cos(ang), np.sin(ang)], axis=1)
                            for r in (0.1, 0.3, 0.5)])

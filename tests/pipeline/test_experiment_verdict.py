@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import pytest
 
-from swingstrike.msgs import SimTruth
-from swingstrike.procs.experiment import SIM_BEHIND_S, Experiment, Trial
+from swingstrike.evaluation.summary import SIM_BEHIND_S
+from swingstrike.evaluation.trials import SUCCESS, Trial, TrialJudge, failure
+from swingstrike.msgs import ExperimentOutcome, SimTruth
+from swingstrike.procs.experiment import Experiment
 from swingstrike.sim import WORLD_VOID_S
 from swingstrike.runtime.config import BusConfig, ProcessConfig
 from swingstrike.runtime.node import Node
@@ -25,18 +27,24 @@ def experiment():
         node.close()
 
 
+def _begin(exp: Experiment, index: int) -> Trial:
+    """A trial begun as _start_trial does, without sending its reset."""
+    trial = Trial(index=index, seed=5 + index, operation="target")
+    exp.trials.append(trial)
+    exp.judge = TrialJudge(trial, t_reset_s=0.0, ball_radius_m=exp.ball_radius_m)
+    exp.t_done = None
+    return trial
+
+
 def _run_trial(exp: Experiment, index: int, lag_s: float, success: bool,
                setpoints_late: int = 0) -> Trial:
-    exp.current = Trial(index=index, seed=5 + index, operation="target")
-    exp.trials.append(exp.current)
-    exp.t_done = None
-    exp._setpoints_late_at_start = None
+    trial = _begin(exp, index)
     before = exp.last_truth.setpoints_late if exp.last_truth is not None else 0
     for late in (before, before + setpoints_late):
         exp.on_truth(SimTruth(t_ns=1, trial=index, target_standing=True, world_lag_max_s=lag_s,
                               setpoints_late=late))
-    exp._finish(success, "" if success else "target missed")
-    return exp.current
+    exp._finish(SUCCESS if success else failure("target missed"))
+    return trial
 
 
 def test_a_world_that_differed_voids_a_success(experiment) -> None:
@@ -62,10 +70,23 @@ def test_a_world_that_differed_voids_a_success(experiment) -> None:
 
 
 def test_lag_is_the_worst_the_stand_reported_during_the_trial(experiment) -> None:
-    experiment.current = Trial(index=1, seed=6, operation="target")
-    experiment.trials.append(experiment.current)
+    trial = _begin(experiment, 1)
     for lag in (0.001, 0.004, 0.002):
         experiment.on_truth(SimTruth(t_ns=1, trial=1, target_standing=True, world_lag_max_s=lag))
     # a truth message of another trial (the stand has not taken the reset yet) is not this one's
     experiment.on_truth(SimTruth(t_ns=1, trial=0, target_standing=True, world_lag_max_s=1.0))
-    assert experiment.current.sim_lag_max_s == pytest.approx(0.004)
+    assert trial.sim_lag_max_s == pytest.approx(0.004)
+
+
+def test_a_concluded_trial_is_published_once_and_takes_no_more_truth(experiment) -> None:
+    sent: list[ExperimentOutcome] = []
+    experiment.out_pub.put = lambda msg, *a: sent.append(msg)  # type: ignore[method-assign]
+    trial = _begin(experiment, 1)
+    # the target knocked over with no strike: a failure the truth decides
+    experiment.on_truth(SimTruth(t_ns=1, trial=1, target_standing=False))
+    assert experiment.t_done is not None and not trial.success
+    assert trial.failure_mode == "target knocked by the wrong ball"
+    experiment.on_truth(SimTruth(t_ns=2, trial=1, target_standing=True, world_lag_max_s=1.0))
+    experiment._finish(SUCCESS)
+    assert trial.sim_lag_max_s == 0.0 and not trial.success
+    assert len(sent) == 1 and sent[0].trial == 1 and sent[0].failure_mode == trial.failure_mode

@@ -13,7 +13,7 @@ import zenoh
 
 from swingstrike.arm.stand_arm import load_arm
 from swingstrike.msgs import ArmSetpoint, ArmState, StrikePlan
-from swingstrike.procs.experiment import SIM_BEHIND_S
+from swingstrike.evaluation.summary import SIM_BEHIND_S
 from swingstrike.sim import WORLD_VOID_S
 from swingstrike.runtime.bus import encoding_of
 

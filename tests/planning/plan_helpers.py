@@ -10,7 +10,8 @@ from swingstrike.arm.puma560 import Puma560
 from swingstrike.estimation.model import MotionModel
 from swingstrike.tools.bench.planning import example_models, ready_configuration
 from swingstrike.planning.geometry import StandGeometry
-from swingstrike.planning.planner import PlannerConfig, StrikePlanner
+from swingstrike.planning.config import PlannerConfig
+from swingstrike.planning.planner import StrikePlanner
 
 OMEGA = 2.112
 ALPHA = 0.005

@@ -29,7 +29,7 @@ from swingstrike.planning.geometry import (
     tangent_residual,
     target_ball_speed,
 )
-from swingstrike.planning.planner import post_impact_model
+from swingstrike.planning.outcome import post_impact_model
 
 BALL = BallGeometry((-0.25, 0.0, 0.20), 2.20, 0.0335)
 defl = st.floats(-0.4, 0.4, allow_nan=False)
@@ -153,16 +153,17 @@ def test_bisector_plane() -> None:
 
 def test_stand_geometry_and_impacts_from_stand_toml() -> None:
     from swingstrike.sim.config import load_stand_config
+    from swingstrike.stand import packaged_stand
 
     stand = load_stand_config()
-    geo = StandGeometry.from_stand_config(stand)
-    default = StandGeometry.default()
-    for got, want in zip(geo.balls, default.balls):
-        assert got.rest_m == pytest.approx(want.rest_m)
-        assert got.string_length_m == pytest.approx(want.string_length_m)
-        assert got.radius_m == pytest.approx(want.radius_m)
-    assert geo.targets_m["target"] == pytest.approx(default.targets_m["target"])
-    assert geo.targets_m["combo"] == pytest.approx(default.targets_m["combo"])
+    geo = StandGeometry.from_description(stand.description)
+    assert geo == StandGeometry.default()
+    for got, want in zip(geo.balls, packaged_stand().balls):
+        assert got.rest_m == want.rest_position_m and got.radius_m == want.radius_m
+        # what a tape gives: the nominal length, not the simulated world's own strings
+        assert got.string_length_m == packaged_stand().string_length_m
+    assert geo.targets_m["target"] == stand.operation("target").target_position_m
+    assert geo.targets_m["combo"] == stand.operation("combo").target_position_m
     imp = ImpactConfig.from_stand_config(stand)
     assert imp.racket_restitution == stand.racket_contact.restitution
     assert imp.ball_restitution == stand.ball_contact.restitution

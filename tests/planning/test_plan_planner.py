@@ -21,7 +21,8 @@ from planning.plan_helpers import (
     target_case,
 )
 
-from swingstrike.arm.strike_trajectory import JointState, StrikeMotion, plan_strike_motion
+from swingstrike.arm.joint_motion import JointState
+from swingstrike.arm.strike_trajectory import StrikeMotion, plan_strike_motion
 from swingstrike.estimation.model import MotionModel, position_at
 from swingstrike.tools.bench.planning import orbit_model
 from swingstrike.planning.geometry import (
@@ -30,13 +31,17 @@ from swingstrike.planning.geometry import (
     bisector_plane,
     tangent_residual,
 )
-from swingstrike.planning.planner import Plan, PlannerConfig, Refusal, StrikePlanner
+from swingstrike.planning.config import PlannerConfig
+from swingstrike.planning.outcome import Misses
+from swingstrike.planning.plan import Plan
+from swingstrike.planning.planner import StrikePlanner
 from swingstrike.planning.strike_time import (
     StrikeTimeConfig,
     distance_at,
     plane_distance,
     target_roots,
 )
+from swingstrike.refusal import Refusal
 
 OPS = ("target", "ball", "combo")
 CASES = {"target": target_case, "ball": ball_case, "combo": combo_case}
@@ -269,15 +274,16 @@ def test_garbage_never_raises_and_never_plans(params: list[float], scalars: list
 def _with_fragile_roots(p: StrikePlanner, fragile_before_s: float) -> None:
     """Make every root before ``fragile_before_s`` miss at a corner of the impact scatter
     (the planner's own prediction replaced for those roots only)."""
-    own = p._misses
+    own = p.outcome.misses
 
-    def misses(operation, root, cand, m1, m2):
+    def misses(operation, root, cand, m1, m2) -> Misses:
         out = own(operation, root, cand, m1, m2)
         if root.t_s < fragile_before_s:
-            return ([out[0][0]] + [0.05] * (len(out[0]) - 1),) + out[1:]
+            corners = [0.05] * (len(out.misses_m) - 1)
+            return dataclasses.replace(out, misses_m=[out.misses_m[0]] + corners)
         return out
 
-    p._misses = misses  # type: ignore[method-assign]
+    p.outcome.misses = misses  # type: ignore[method-assign]
 
 
 def test_a_root_that_misses_at_a_corner_of_the_scatter_gives_way_to_a_robust_one() -> None:
@@ -321,9 +327,9 @@ def test_combo_roots_predicted_to_miss_the_target_give_way() -> None:
     assert isinstance(first, Plan)
     assert first.errors.target_miss_m <= -0.01            # ball 2 predicted onto the target
     p = planner()
-    own = p._combo_target_miss
-    p._combo_target_miss = lambda m1, m2, misses: (    # type: ignore[method-assign]
-        0.05 if misses[2][0] < first.t_s + 0.5 else own(m1, m2, misses))
+    own = p.outcome.combo_target_miss
+    p.outcome.combo_target_miss = lambda m1, m2, misses: (    # type: ignore[method-assign]
+        0.05 if misses.ts_s[0] < first.t_s + 0.5 else own(m1, m2, misses))
     later = p.plan(models, "combo", 0.0, q_ready())
     assert isinstance(later, Refusal) or later.t_s > first.t_s + 0.5
 
@@ -354,4 +360,4 @@ def test_replanning_does_not_redo_failures_a_newer_estimate_cannot_cure() -> Non
     sharp = q.plan(models, "ball", 0.04, q_ready())
     assert isinstance(sharp, Plan) and sharp.t_s == pytest.approx(first.t_s, abs=1e-6)
     q.reset()                                          # a new trial forgets everything
-    assert q._sticky == []
+    assert not q.memory

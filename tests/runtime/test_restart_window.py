@@ -12,7 +12,8 @@ import pytest
 from rich.console import Console
 
 from swingstrike.runtime.config import load_launch
-from swingstrike.supervisor import RestartBudget, Supervisor
+from swingstrike.runtime.restart import RestartBudget, next_backoff_s, wants_restart
+from swingstrike.supervisor import Supervisor
 
 from conftest import FAKE_LAUNCH
 
@@ -52,6 +53,19 @@ def test_zero_restarts_never_restarts() -> None:
 def test_budget_refuses_nonsense(max_restarts: int, window_s: float) -> None:
     with pytest.raises(ValueError):
         RestartBudget(max_restarts, window_s)
+
+
+def test_the_policy_and_the_doubling_backoff() -> None:
+    assert [wants_restart(p, True) for p in ("always", "on-failure", "never")] == [True, True,
+                                                                                   False]
+    assert [wants_restart(p, False) for p in ("always", "on-failure", "never")] == [True, False,
+                                                                                    False]
+    backoff = {"stable_after_s": 10.0, "first_s": 0.2, "max_s": 1.0}
+    waits = [0.0]
+    for _ in range(5):
+        waits.append(next_backoff_s(waits[-1], 1.0, **backoff))
+    assert waits[1:] == [0.2, 0.4, 0.8, 1.0, 1.0]
+    assert next_backoff_s(1.0, 11.0, **backoff) == 0.2          # after a stable run: afresh
 
 
 # -- the supervisor's restart decision ------------------------------------------------------

@@ -7,7 +7,7 @@ import dataclasses as dc
 import numpy as np
 
 from swingstrike.sim.config import StandConfig, load_stand_config
-from swingstrike.sim.racket import RacketState
+from swingstrike.arm.racket import RacketState
 from swingstrike.sim.trial import make_trial
 from swingstrike.sim.world import World
 
@@ -68,5 +68,5 @@ def plate(centre: tuple[float, float, float], normal: tuple[float, float, float]
           axis_u: tuple[float, float, float] = (1.0, 0.0, 0.0),
           half_size: tuple[float, float] = (0.075, 0.05)) -> RacketState:
     """A non-rotating racket plate."""
-    return RacketState(centre_m=centre, normal=normal, axis_u=axis_u, half_size_m=half_size,
-                       velocity_m_s=velocity)
+    return RacketState.plate(centre, normal, half_size, 0.002, axis_u=axis_u,
+                             velocity_m_s=velocity)

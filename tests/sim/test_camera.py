@@ -287,7 +287,7 @@ def test_string_band_matches_the_whole_box_bit_for_bit() -> None:
     must come out exactly as compositing the whole box would make it."""
     import numpy as np
 
-    from swingstrike.procs.sim_stand import camera_config
+    from swingstrike.sim.stand_file import camera_config
     from swingstrike.sim.camera import Camera
     from swingstrike.sim.config import load_stand_config
 
@@ -314,7 +314,7 @@ def test_compiled_balls_and_strings_match_numpy_to_the_bit(interlace: bool) -> N
     """The float field before noise and rounding, composited by the numba kernels and by
     the numpy reference, over random blurred balls (partly outside the field, one behind
     the other) and strings from random pivots."""
-    from swingstrike.procs.sim_stand import camera_config
+    from swingstrike.sim.stand_file import camera_config
     from swingstrike.sim.config import load_stand_config
 
     stand = load_stand_config(None)
@@ -349,7 +349,7 @@ def test_compiled_balls_and_strings_match_numpy_to_the_bit(interlace: bool) -> N
 
 def test_a_deliberate_change_in_the_ball_kernel_is_seen() -> None:
     """The comparison above is sharp: a ball darker by one part in 10^6 differs."""
-    from swingstrike.procs.sim_stand import camera_config
+    from swingstrike.sim.stand_file import camera_config
     from swingstrike.sim import render_kernels
 
     cam = Camera(camera_config(None), seed=4)

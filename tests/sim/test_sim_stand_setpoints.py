@@ -12,6 +12,7 @@ import pytest
 
 from swingstrike.msgs import ArmSetpoint
 from swingstrike.procs.sim_stand import SimStand
+from swingstrike.sim.stand import SimulatedStand
 from swingstrike.runtime.config import BusConfig, ProcessConfig
 from swingstrike.runtime.node import Node
 
@@ -23,29 +24,29 @@ def stand():
     node = Node(ProcessConfig(name="sim_stand", module="x"),
                 BusConfig(hub=f"tcp/127.0.0.1:{free_port()}"), install_signal_handlers=False)
     try:
-        yield SimStand(node, {"seed": 3})
+        yield SimStand(node, {"seed": 3}).stand
     finally:
         node.close()
 
 
-def _setpoint(stand: SimStand, sent_s: float, seq: int) -> ArmSetpoint:
+def _setpoint(stand: SimulatedStand, sent_s: float, seq: int) -> ArmSetpoint:
     sp = ArmSetpoint(t_ns=int(sent_s * 1e9), seq=seq)
-    sp.q.extend(np.asarray(stand.controller.state.q) + 0.01)
+    sp.q.extend(np.asarray(stand.driver.controller.state.q) + 0.01)
     return sp
 
 
-def _compute_ahead(stand: SimStand, until_s: float) -> None:
+def _compute_ahead(stand: SimulatedStand, until_s: float) -> None:
     """Advance the world (1 ms steps) to ``until_s``, as the stand computes ahead."""
     while stand.world.t_s < until_s:
         stand.world.step(stand.dt, stand.racket_state(), max_substep_s=stand.dt)
 
 
-def _effective_times(stand: SimStand) -> list[float]:
-    return [t for t, _ in stand.controller._pending]
+def _effective_times(stand: SimulatedStand) -> list[float]:
+    return [t for t, _ in stand.driver.controller._pending]
 
 
 def test_setpoints_take_effect_at_the_senders_stamp_plus_latency(stand) -> None:
-    latency = stand.controller.config.command_latency_s
+    latency = stand.driver.command_latency_s
     now = time.monotonic()
     assert stand.world.t_s <= now          # the world started when the stand was built
     sent = now - 0.05                      # waited 50 ms in the inbox (process descheduled)
@@ -55,7 +56,7 @@ def test_setpoints_take_effect_at_the_senders_stamp_plus_latency(stand) -> None:
 
 
 def test_a_setpoint_after_its_moment_is_counted_and_cannot_rewrite_the_past(stand) -> None:
-    latency = stand.controller.config.command_latency_s
+    latency = stand.driver.command_latency_s
     now = time.monotonic()
     _compute_ahead(stand, now + 0.015)
     stand.on_setpoint(_setpoint(stand, now - latency - 0.1, 1))    # its moment is past
@@ -65,7 +66,7 @@ def test_a_setpoint_after_its_moment_is_counted_and_cannot_rewrite_the_past(stan
 
 
 def test_a_stamp_from_the_future_is_taken_as_now(stand) -> None:
-    latency = stand.controller.config.command_latency_s
+    latency = stand.driver.command_latency_s
     before = time.monotonic()
     stand.on_setpoint(_setpoint(stand, before + 10.0, 1))
     after = time.monotonic()
@@ -75,3 +76,16 @@ def test_a_stamp_from_the_future_is_taken_as_now(stand) -> None:
     # and the next genuine setpoint is not refused for being "earlier" than it
     stand.on_setpoint(_setpoint(stand, time.monotonic(), 2))
     assert len(_effective_times(stand)) == 2
+
+
+def test_a_setpoint_the_controller_refuses_is_a_value_error_and_changes_nothing(stand) -> None:
+    sp = ArmSetpoint(t_ns=int(time.monotonic() * 1e9), seq=7)
+    sp.q.extend([0.0] * 5)
+    with pytest.raises(ValueError, match="setpoint 7 rejected by the controller: expected 6 "
+                                         "joint angles, got 5"):
+        stand.on_setpoint(sp)
+    nan = _setpoint(stand, time.monotonic(), 8)
+    nan.q[2] = float("nan")
+    with pytest.raises(ValueError, match="non-finite joint angle"):
+        stand.on_setpoint(nan)
+    assert _effective_times(stand) == [] and stand.driver.state().setpoints_rejected == 2

@@ -8,7 +8,7 @@ import pytest
 from sim.sim_helpers import plate
 from swingstrike.sim.config import load_stand_config
 from swingstrike.sim.events import ImpactKind
-from swingstrike.sim.racket import RacketState
+from swingstrike.arm.racket import RacketState
 from swingstrike.sim.trial import draw_trial, make_trial
 from swingstrike.sim.world import World
 

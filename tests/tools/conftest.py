@@ -19,7 +19,7 @@ from foxglove_schemas_protobuf.ImageAnnotations_pb2 import ImageAnnotations
 from mcap.reader import make_reader
 
 from swingstrike.msgs import Frame, FrameHeader, Probe
-from swingstrike.procs.recorder import Recorder
+from swingstrike.logs.writer import Recorder
 
 from conftest import REPO, Stand, launch_file
 

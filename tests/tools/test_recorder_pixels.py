@@ -9,9 +9,10 @@ import pytest
 from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 
 from swingstrike.msgs import Frame, Probe
-from swingstrike.procs.recorder import Recorder, SampleRecorder
+from swingstrike.logs.samples import SampleRecorder
+from swingstrike.logs.writer import Recorder
 from swingstrike.tools.render_log import render
-from swingstrike.tools.replay import ReplaySource, Selection
+from swingstrike.tools.replay_source import ReplaySource, Selection
 
 FRAME_ENC = "application/protobuf;swingstrike.Frame"
 

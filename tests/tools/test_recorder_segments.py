@@ -15,14 +15,15 @@ import pytest
 from rich.console import Console
 
 from swingstrike.msgs import Heartbeat, Probe
-from swingstrike.procs.recorder import Recorder, SampleRecorder
+from swingstrike.logs.samples import SampleRecorder
+from swingstrike.logs.writer import Recorder
 from swingstrike.logs.frames import iter_restored
 from swingstrike.logs.info import log_info
 from swingstrike.logs.merged import iter_ordered, scan_log
 from swingstrike.logs.reader import scan_file
 from swingstrike.logs.segments import LogError, find_segments, resolve_log, segment_path
 from swingstrike.tools.logs import print_info
-from swingstrike.tools.replay import ReplaySource, Selection, iter_log
+from swingstrike.tools.replay_source import ReplaySource, Selection, iter_log
 
 from conftest import REPO, client, launch_file
 

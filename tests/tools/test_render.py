@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 from foxglove_schemas_protobuf.ImageAnnotations_pb2 import ImageAnnotations
 
-from swingstrike.procs.recorder import Recorder
+from swingstrike.logs.writer import Recorder
 from swingstrike.tools.render_log import render
 
 

@@ -15,8 +15,9 @@ from mcap.writer import CompressionType, Writer
 
 from swingstrike.msgs import Probe, file_descriptor_set
 from swingstrike.logs.merged import iter_ordered, scan_log
-from swingstrike.tools.replay import (LoggedMessage, Replayer, Selection, is_system_topic,
-                                      iter_log)
+from swingstrike.tools.replay import Replayer
+from swingstrike.tools.replay_source import LoggedMessage, Selection, iter_log
+from swingstrike.tools.replay_topics import is_system_topic
 
 from conftest import REPO, free_port, launch_file
 

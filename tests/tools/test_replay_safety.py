@@ -14,13 +14,14 @@ import zenoh
 
 from swingstrike.msgs import (ArmSetpoint, ArmState, ExperimentCommand, Heartbeat, LogLine,
                               MotionEstimate, StrikePlan)
-from swingstrike.procs.recorder import Recorder
+from swingstrike.logs.writer import Recorder
 from swingstrike.runtime import topics
 from swingstrike.runtime.bus import open_session
 from swingstrike.runtime.config import BusConfig
 from swingstrike.logs.segments import LogError
-from swingstrike.tools.replay import (HELD_ACTUATOR, ReplaySource, Selection, find_live_arm_driver,
-                                      is_actuator_topic, iter_log, topic_matches)
+from swingstrike.tools.replay_bus import find_live_arm_driver
+from swingstrike.tools.replay_source import ReplaySource, Selection, iter_log
+from swingstrike.tools.replay_topics import HELD_ACTUATOR, is_actuator_topic, topic_matches
 
 from conftest import REPO, free_port, launch_file
 

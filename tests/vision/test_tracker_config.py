@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from swingstrike.vision import BallResult, FieldResult, Flag, TrackerConfig, WindowGeometry
-from swingstrike.vision.coords import (
+from swingstrike.camera_model import (
     centred_px,
     image_plane_mm,
     pixel_of_centred,

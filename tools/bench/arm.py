@@ -11,21 +11,22 @@ import numpy as np
 
 from swingstrike.arm.controller import ArmController, ArmState, ControllerConfig
 from swingstrike.arm.stand_arm import NOMINAL_SEED as STAND_NOMINAL_SEED
+from swingstrike.arm.stand_arm import ready_configuration
+from swingstrike.stand import packaged_stand
 from swingstrike.arm.puma560 import FloatArray, IkFailure, Puma560
+from swingstrike.arm.joint_motion import JointState
 from swingstrike.arm.strike_trajectory import (
-    JointState,
-    Refusal,
     StrikeMotion,
     StrikeTrajectoryConfig,
     plan_strike_motion,
     strike_configurations,
 )
+from swingstrike.refusal import Refusal
 
-BALL1_REST_M = np.array([-0.25, 0.0, 0.20])
-BALL_RADIUS_M = 0.0335
-STRING_LENGTH_M = 2.20
-READY_CONTACT_M = np.array([-0.35, -0.30, 0.30])
-READY_NORMAL = np.array([0.0, 1.0, 0.0])
+# The strikes are those of the packaged stand's ball 1, from the stand's ready pose.
+BALL1_REST_M = np.array(packaged_stand().balls[0].rest_position_m)
+BALL_RADIUS_M = packaged_stand().balls[0].radius_m
+STRING_LENGTH_M = packaged_stand().string_length_m
 NOMINAL_SEED = np.array(STAND_NOMINAL_SEED)
 STREAM_RATE_HZ = 250.0
 
@@ -38,15 +39,6 @@ class StrikeCase:
     contact_m: FloatArray
     normal: FloatArray
     ball_m: FloatArray
-
-
-def ready_configuration(arm: Puma560) -> FloatArray:
-    """The waiting pose used by the benchmarks: racket face at (-0.35, -0.30, 0.30) in the
-    stand frame, normal +y (withdrawn towards the arm, a little above the balls)."""
-    sol = arm.ik(READY_CONTACT_M, READY_NORMAL, NOMINAL_SEED)
-    if isinstance(sol, IkFailure):
-        raise RuntimeError(f"ready pose unreachable: {sol.detail}")
-    return sol.q
 
 
 def tangent_normal(dx: float, dy: float, azimuth_rad: float) -> tuple[FloatArray, FloatArray]:

@@ -14,15 +14,18 @@ from swingstrike.estimation.estimator import Estimator, EstimatorConfig
 from swingstrike.estimation.linear import LinearFit
 from swingstrike.estimation.model import MotionModel, evaluate, position_at
 from swingstrike.estimation.pseudo import BallCalibration
+from swingstrike.stand import packaged_stand
 
-L_M = 2.20
+# The pendulum and the camera of the packaged stand, a calibration with no error.
+_STAND = packaged_stand()
+L_M = _STAND.string_length_m
 ALPHA = 0.005
 G = 9.81
 OMEGA = sqrt(G / L_M - ALPHA ** 2)
 RATE_HZ = 25.0
 NOISE_M = 3e-4
-K_M_PER_MM = 0.1964            # 2.20 m depth / 11.2 mm focal length
-SP_MM = 0.017
+K_M_PER_MM = _STAND.rest_depth_m / _STAND.camera.focal_length_mm   # D0 / f, 0.196
+SP_MM = _STAND.camera.pixel_pitch_mm
 PX_M = K_M_PER_MM * SP_MM      # stand metres per pixel at the rest plane (3.34 mm)
 AMPLITUDES_M = (0.05, 0.10, 0.20, 0.30, 0.50)
 SNAPSHOTS = (3, 5, 8, 10, 12, 15, 20, 25, 30, 40, 50, 63, 75)
@@ -67,7 +70,7 @@ def _orbit(a_m: float, b_m: float, rng: np.random.Generator) -> tuple[float, flo
 def _calibration() -> BallCalibration:
     return BallCalibration(a_mm=0.0, b_mm=0.0, k_m_per_mm=K_M_PER_MM, phi_rad=0.0,
                            string_length_m=L_M, rest_x_m=0.0, rest_y_m=0.0,
-                           alpha_per_s=ALPHA, omega_rad_s=OMEGA, depth_m=2.20)
+                           alpha_per_s=ALPHA, omega_rad_s=OMEGA, depth_m=_STAND.rest_depth_m)
 
 
 def _rms(v: list[float]) -> float:

@@ -11,7 +11,9 @@ import numpy as np
 from swingstrike.arm.puma560 import FloatArray, IkFailure, Puma560
 from swingstrike.estimation.model import MotionModel
 from swingstrike.planning.geometry import StandGeometry
-from swingstrike.planning.planner import Plan, PlannerConfig, StrikePlanner
+from swingstrike.planning.config import PlannerConfig
+from swingstrike.planning.plan import Plan
+from swingstrike.planning.planner import StrikePlanner
 
 OMEGA_RAD_S = 2.112
 ALPHA_PER_S = 0.005

@@ -407,7 +407,8 @@ def planner_burst(seconds: float, cores: list[int]) -> int:
     from swingstrike.arm.stand_arm import ready_configuration
     from swingstrike.tools.bench.planning import random_models
     from swingstrike.planning.geometry import StandGeometry
-    from swingstrike.planning.planner import PlannerConfig, StrikePlanner
+    from swingstrike.planning.config import PlannerConfig
+    from swingstrike.planning.planner import StrikePlanner
 
     if cores:
         os.sched_setaffinity(0, [c for c in cores if c in os.sched_getaffinity(0)] or cores)

@@ -12,11 +12,14 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.special import ellipk
 
+from swingstrike.arm.racket import RacketState
 from swingstrike.sim.config import StandConfig, load_stand_config
 from swingstrike.sim.pendulum import taut_accel
-from swingstrike.sim.racket import RacketState
 from swingstrike.sim.trial import apsidal_precession_rad_s, draw_trial, make_trial
 from swingstrike.sim.world import World
+from swingstrike.stand import packaged_stand
+
+RACKET = packaged_stand().racket
 
 
 def _ideal(cfg: StandConfig, alpha: float = 0.0, quadratic: float = 0.0) -> StandConfig:
@@ -74,9 +77,9 @@ def bench_speed(runs: int = 3) -> dict[str, float]:
         world.reset(trial)
         t0 = time.perf_counter()
         for k in range(10_000):  # a racket state built every step, as the arm model does
-            racket = RacketState(centre_m=(-0.25, -0.55 + 1e-6 * k, 0.2), normal=(0.0, 1.0, 0.0),
-                                 axis_u=(1.0, 0.0, 0.0), half_size_m=(0.075, 0.05),
-                                 velocity_m_s=(0.0, 1e-3, 0.0))
+            racket = RacketState.plate((-0.25, -0.55 + 1e-6 * k, 0.2), (0.0, 1.0, 0.0),
+                                       RACKET.plate_half_size_m, RACKET.plate_half_thickness_m,
+                                       velocity_m_s=(0.0, 1e-3, 0.0))
             world.step(0.001, racket)
         armed.append(time.perf_counter() - t0)
     wall = statistics.median(live)
