@@ -6,7 +6,8 @@ and strikes on its own; this process (an evaluation process: it reads ss/sim/tru
 the outcome from the simulator's impact events (swingstrike.evaluation.trials: the
 timeline, the verdict, void trials), prints the trial's timeline and publishes an
 ss/experiment/outcome. After the last trial it writes the summary
-(swingstrike.evaluation.summary) and exits, which ends the run.
+(swingstrike.evaluation.summary) and exits, which ends the run. When to start, conclude
+and end is swingstrike.evaluation.campaign.Campaign's.
 
 params: operation ("target" | "ball" | "combo"), trials (10), seed (1), trial_timeout_s
 (15), verdict_after_strike_s (4: a strike that has not succeeded by then has failed),
@@ -24,9 +25,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
-from swingstrike.evaluation.summary import summarize, summary_line, write_summary
-from swingstrike.evaluation.trials import (Trial, TrialJudge, Verdict, conclude, outcome_msg,
-                                           timeline_line)
+from swingstrike.evaluation.campaign import Action, Campaign
+from swingstrike.evaluation.summary import summary_line, write_summary
+from swingstrike.evaluation.trials import TrialJudge, Verdict, outcome_msg, timeline_line
 from swingstrike.msgs import (BallObservations, ExperimentCommand, ExperimentOutcome,
                               MotionEstimate, SequencerState, SimTruth, StrikePlan)
 from swingstrike.runtime import topics
@@ -57,21 +58,20 @@ M = TypeVar("M")
 
 
 class Experiment:
-    """Runs the trials (see module docstring): one TrialJudge per trial."""
+    """Runs the trials (see module docstring): a Campaign, one TrialJudge per trial."""
 
     def __init__(self, node: Node, params: dict[str, Any]) -> None:
         params = PARAMS.check(params)   # (already checked by process_main; tests build it)
         self.node = node
-        self.operation = params["operation"]     # one of OPERATION_CODES (checked)
-        self.n_trials = params["trials"]
-        self.seed = params["seed"]
-        self.timeout_s = params["trial_timeout_s"]
-        self.settle_s = params["settle_s"]
-        self.hang_delay_s = params["hang_delay_s"]
-        self.verdict_s = params["verdict_after_strike_s"]
         self.summary_path = Path(params["summary"]) if params["summary"] else None
-        # evaluation may read the simulated world's description (the ball's true radius)
-        self.ball_radius_m = load_stand_config(None).balls[0].radius_m
+        self.campaign = Campaign(
+            operation=params["operation"], n_trials=params["trials"], seed=params["seed"],
+            timeout_s=params["trial_timeout_s"], settle_s=params["settle_s"],
+            hang_delay_s=params["hang_delay_s"],
+            verdict_after_strike_s=params["verdict_after_strike_s"],
+            # evaluation may read the simulated world's description (the ball's true radius)
+            ball_radius_m=load_stand_config(None).balls[0].radius_m,
+            start_after_s=time.monotonic() + params["start_delay_s"])
         self.cmd_pub = node.publisher(topics.COMMAND, ExperimentCommand)
         self.out_pub = node.publisher(topics.OUTCOME, ExperimentOutcome)
         node.subscribe(topics.TRUTH, SimTruth, self.on_truth)
@@ -80,91 +80,47 @@ class Experiment:
         node.subscribe(topics.MOTION, MotionEstimate, self._to_judge(TrialJudge.on_motion),
                        keep="latest")
         node.subscribe(topics.PLAN, StrikePlan, self._to_judge(TrialJudge.on_plan))
-        node.subscribe(topics.SEQUENCER, SequencerState, self.on_sequencer, keep="latest")
-        self.trials: list[Trial] = []
-        self.judge: TrialJudge | None = None    # the current trial's
-        self._seq_event = ""
-        self.t_done: float | None = None        # when the current trial was concluded
-        self.last_truth: SimTruth | None = None
-        self.start_after = time.monotonic() + params["start_delay_s"]
+        node.subscribe(topics.SEQUENCER, SequencerState, self.campaign.on_sequencer,
+                       keep="latest")
         node.every(0.05, self.tick)
 
-    # -- trial control -----------------------------------------------------------------------
     def _start_trial(self) -> None:
-        k = len(self.trials)
-        seed = self.seed + k
-        trial = Trial(index=k + 1, seed=seed, operation=self.operation)
-        self.trials.append(trial)
-        # the balls hang hang_delay_s after the command: every process then knows exactly
-        # which fields belong to the new trial; its timeline counts from then
-        sent_ns = time.monotonic_ns()
-        start_ns = sent_ns + int(self.hang_delay_s * 1e9)
-        self.judge = TrialJudge(trial, t_reset_s=start_ns * 1e-9,
-                                ball_radius_m=self.ball_radius_m,
-                                seq_event_at_reset=self._seq_event)
-        self.t_done = None
-        self.cmd_pub.put(ExperimentCommand(t_ns=sent_ns, trial=k + 1,
-                                           operation=OPERATION_CODES[self.operation], seed=seed,
-                                           action="reset", start_ns=start_ns))
-        self.node.log("info", f"trial {k + 1}/{self.n_trials}: {self.operation}, seed {seed}")
+        cmd = self.campaign.start_trial(time.monotonic_ns())
+        self.cmd_pub.put(cmd)
+        c = self.campaign
+        self.node.log("info", f"trial {cmd.trial}/{c.n_trials}: {c.operation}, seed {cmd.seed}")
 
     def _finish(self, verdict: Verdict) -> None:
-        judge = self.judge
-        if judge is None or self.t_done is not None:
-            return
-        tr = judge.trial
-        conclude(tr, verdict)
-        tr.outcome_s = time.monotonic() - judge.t_reset_s
-        self.t_done = time.monotonic()
-        self.node.log("info", timeline_line(tr))
-        self.out_pub.put(outcome_msg(tr, time.monotonic_ns()))
+        trial = self.campaign.conclude(verdict, time.monotonic())
+        if trial is not None:
+            self.node.log("info", timeline_line(trial))
+            self.out_pub.put(outcome_msg(trial, time.monotonic_ns()))
 
     def tick(self) -> None:
-        now = time.monotonic()
-        if self.judge is None:
-            if now >= self.start_after:
-                self._start_trial()
-            return
-        if self.t_done is None:
-            verdict = self.judge.overdue(now, verdict_after_strike_s=self.verdict_s,
-                                         timeout_s=self.timeout_s)
-            if verdict is not None:
-                self._finish(verdict)
-            return
-        if now - self.t_done >= self.settle_s:
-            if len(self.trials) >= self.n_trials:
-                self.write_summary()
-                self.node.stop()
-                return
+        step = self.campaign.next_step(time.monotonic())
+        if step.action is Action.START:
             self._start_trial()
+        elif step.action is Action.CONCLUDE:
+            assert step.verdict is not None
+            self._finish(step.verdict)
+        elif step.action is Action.END:
+            self.write_summary()
+            self.node.stop()
 
-    # -- evidence ----------------------------------------------------------------------------
     def _to_judge(self, handler: Callable[[TrialJudge, M], None]) -> Callable[[M], None]:
         """A subscription handler giving the message to the current trial's judge, if any."""
         def on_message(msg: M) -> None:
-            if self.judge is not None:
-                handler(self.judge, msg)
+            if self.campaign.judge is not None:
+                handler(self.campaign.judge, msg)
         return on_message
 
-    def on_sequencer(self, st: SequencerState) -> None:
-        self._seq_event = st.last_event
-        if self.judge is not None:
-            self.judge.on_sequencer(st)
-
     def on_truth(self, truth: SimTruth) -> None:
-        self.last_truth = truth
-        if self.judge is None or self.t_done is not None:
-            return
-        verdict = self.judge.on_truth(truth)
+        verdict = self.campaign.on_truth(truth)
         if verdict is not None:
             self._finish(verdict)
 
-    # -- summary -------------------------------------------------------------------------------
-    def summary(self) -> dict[str, Any]:
-        return summarize(self.trials, self.operation, self.seed)
-
     def write_summary(self) -> None:
-        s = self.summary()
+        s = self.campaign.summary()
         line = summary_line(s)
         self.node.log(line.level, line.text)
         if self.summary_path is not None:

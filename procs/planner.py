@@ -4,7 +4,9 @@ On every motion estimate it plans the earliest feasible strike (paper sections 5
 swingstrike.planning) and publishes it on ss/planner/plan with everything needed to check
 it, or a refusal with its reason. It re-plans as the estimate improves until the plan's
 commit time (when the arm must leave for P0); from then on the plan is ``committed`` and
-does not change. One strike per trial: a new ss/experiment/command "reset" starts the next.
+does not change, and carries the joint path of its strike line (walked once, here, so the
+sequencer does not walk it again). One strike per trial: a new ss/experiment/command
+"reset" starts the next.
 
 Clock: with ``clock = "live"`` (the default) it plans from max(the estimate's time, now),
 since an estimate may have waited in the queue, and withdraws a plan that its own planning
@@ -42,6 +44,7 @@ from swingstrike.msgs import ArmState, ExperimentCommand, MotionEstimate, Strike
 from swingstrike.planning.config import PlannerConfig
 from swingstrike.planning.geometry import ImpactConfig, StandGeometry
 from swingstrike.planning.plan import Plan
+from swingstrike.planning.plan_message import plan_msg
 from swingstrike.planning.planner import StrikePlanner
 from swingstrike.refusal import Refusal, RefusalReason
 from swingstrike.runtime import topics
@@ -79,31 +82,6 @@ PARAMS = ParamSpec(
     Param("arm_state_poll_s", float, ARM_STATE_POLL_S, "read the buffered arm states at least "
           "this often, s", gt=0.0, le=10.0),
 )
-
-
-def _vec(out: Any, v: Any) -> None:
-    out.x, out.y, out.z = (float(c) for c in v)
-
-
-def plan_msg(plan: Plan, t_ns: int, committed: bool, planning_us: float, trial: int) -> StrikePlan:
-    """The bus message of a feasible plan."""
-    msg = StrikePlan(t_ns=t_ns, plan_id=plan.plan_id, operation=OPERATION_CODES[plan.operation],
-                     feasible=True, committed=committed, strike_time_s=plan.t_s,
-                     tau_s=plan.tau_s, racket_speed_m_s=plan.racket_speed_m_s,
-                     tau1_s=plan.tau1_s, slack_s=plan.slack_s,
-                     root_index=max(0, int(plan.root_index)), planning_us=planning_us,
-                     commit_time_s=plan.commit_time_s, collision_time_s=plan.t_collision_s,
-                     root_group=plan.root_group, expected_miss_m=float(plan.errors.miss_m),
-                     trial=trial)
-    _vec(msg.impact_point, plan.impact_point_m)
-    _vec(msg.racket_normal, plan.normal)
-    _vec(msg.p0, plan.p0_m)
-    _vec(msg.p1, plan.p1_m)
-    _vec(msg.contact_point, plan.contact_point_m)
-    msg.q_p0.extend(map(float, plan.q_p0))
-    msg.q_impact.extend(map(float, plan.q_impact))
-    msg.q_p1.extend(map(float, plan.q_p1))
-    return msg
 
 
 class PlannerProcess:
@@ -208,6 +186,7 @@ class PlannerProcess:
         if isinstance(result, Plan):
             committed = t_now >= self.planner.commit_time_s(result)
             if committed:
+                result = self.planner.commit(result)    # walks the strike line once
                 self.committed = result
                 self.node.log("info", f"plan {result.plan_id} committed: strike at "
                                       f"t_s = {result.t_s:.3f} ({result.t_s - t_now:.2f} s ahead), "

@@ -5,7 +5,9 @@ is ``StrikeSequencer`` in swingstrike/arm/sequencing.py; this process wires it t
 Every ``1/rate_hz`` s it hands the sequencer what arrived and publishes the setpoint it
 gives on ss/arm/setpoint (a stream: a setpoint a congested reader cannot take is dropped for
 that reader, never held up for the arm); its phase and last event go on ss/sequencer/state
-ten times a second. A plan it refuses is a counted rejection.
+ten times a second. A plan it refuses is a counted rejection. The joint path along the
+strike line comes with the committed plan (the planner walked it); it is checked, not
+walked again here (only a plan without one, from an older log, is).
 
 Cost: the setpoint path runs 100 times a second, so it refills one reused message and does
 not listen to the 100 Hz arm state once it has the first valid one; motion estimates are
@@ -139,11 +141,7 @@ class Sequencer:
     def on_plan(self, plan: StrikePlan) -> None:
         if not (plan.feasible and plan.committed):
             return
-        why = self.logic.plan(CommittedPlan(
-            trial=plan.trial, plan_id=plan.plan_id, q_p0=tuple(plan.q_p0),
-            q_impact=tuple(plan.q_impact), q_p1=tuple(plan.q_p1),
-            strike_time_s=plan.strike_time_s, racket_speed_m_s=plan.racket_speed_m_s),
-            time.monotonic())
+        why = self.logic.plan(CommittedPlan.of_msg(plan), time.monotonic())
         if why:
             self.node.reject("plan", why)
 

@@ -7,7 +7,9 @@ controller's watchdog stays quiet). A committed plan becomes a ruckig motion
 (swingstrike.arm.strike_trajectory): wait tau2, go to P0, hold, strike along the line
 through the impact point at the planned speed exactly at the strike time, stop at P1; the
 controller's command latency is compensated by sending each setpoint ``command_lead_s``
-early. Afterwards it returns to the ready pose.
+early. Afterwards it returns to the ready pose. The joint path along the strike line is the
+plan's own (walked once by the planner when it committed the plan), checked here; only a
+plan without one (an old log) has its line walked here.
 
 Safety (``LimitGuard``): every setpoint is checked against the position, velocity,
 acceleration and jerk limits before it is sent; one that is not (or NaN) is never sent, and
@@ -37,8 +39,9 @@ from swingstrike.arm.joint_motion import (JointState, JointTrajectory, approach_
                                           stop_motion)
 from swingstrike.arm.puma560 import Puma560
 from swingstrike.arm.stand_arm import ready_configuration
-from swingstrike.arm.strike_trajectory import (StrikeMotion, StrikeTrajectoryConfig,
-                                               plan_strike_motion)
+from swingstrike.msgs import StrikePlan
+from swingstrike.arm.strike_trajectory import (CarriedPath, StrikeMotion,
+                                               StrikeTrajectoryConfig, plan_strike_motion)
 from swingstrike.refusal import Refusal
 
 EXECUTING = ("wait", "to_p0", "hold", "strike")
@@ -135,7 +138,10 @@ class LimitGuard:
 
 @dataclass(frozen=True)
 class CommittedPlan:
-    """What the sequencer executes of a committed, feasible strike plan."""
+    """What the sequencer executes of a committed, feasible strike plan: the configurations,
+    the strike time and speed, and the joint path of the strike line the planner walked
+    when it committed the plan (``path``; None for a plan without one, e.g. from an old
+    log: the sequencer then walks the line itself)."""
 
     trial: int
     plan_id: int
@@ -144,6 +150,18 @@ class CommittedPlan:
     q_p1: Sequence[float]            # at P1, where the racket stops (rad)
     strike_time_s: float             # the strike time (monotonic s)
     racket_speed_m_s: float          # the racket's speed along the line at impact (m/s)
+    path: CarriedPath | None = None  # the strike line's joint path, checked before it is used
+
+    @classmethod
+    def of_msg(cls, msg: StrikePlan) -> CommittedPlan:
+        """What the sequencer executes of a committed StrikePlan message (not yet checked);
+        its path is None when the message carries none (an older log)."""
+        path = (CarriedPath(tuple(msg.path_s_m), tuple(msg.path_q_rad))
+                if len(msg.path_s_m) or len(msg.path_q_rad) else None)
+        return cls(trial=msg.trial, plan_id=msg.plan_id, q_p0=tuple(msg.q_p0),
+                   q_impact=tuple(msg.q_impact), q_p1=tuple(msg.q_p1),
+                   strike_time_s=msg.strike_time_s, racket_speed_m_s=msg.racket_speed_m_s,
+                   path=path)
 
 
 def _no_log(level: str, text: str) -> None:
@@ -234,7 +252,7 @@ class StrikeSequencer:
         result = plan_strike_motion(self.arm, self.cfg, t_now_s=now_s, start=start,
                                     q_p0=qs[0], q_impact=qs[1], q_p1=qs[2],
                                     t_strike_s=plan.strike_time_s,
-                                    speed_m_s=plan.racket_speed_m_s)
+                                    speed_m_s=plan.racket_speed_m_s, path=plan.path)
         if isinstance(result, Refusal):
             return self._refuse(f"{result.reason.value}: {result.detail}")
         self.motion = result

@@ -1,85 +1,31 @@
 """Strike motions (paper section 6): to P0, hold, straight P0 -> P1 through the impact at t_s.
 
-The parts: joint moves (joint_motion), the strike line's joint path (strike_path) and its
-time law (time_law); this module checks a plan's configurations and puts them together.
+The parts: the settings (strike_config), joint moves (joint_motion), the strike line and
+its joint path, walked or carried by the plan (strike_line, strike_path) and its time law
+(time_law); this module checks a plan's configurations and puts them together.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 import ruckig
 from numpy.typing import ArrayLike
 
 from swingstrike.arm.joint_motion import JointState, JointTrajectory, approach_trajectory
-from swingstrike.arm.puma560 import FloatArray, IkFailure, Puma560, angle_between
+from swingstrike.arm.puma560 import FloatArray, IkFailure, Puma560
 from swingstrike.arm.puma560_config import N_JOINTS
-from swingstrike.arm.strike_path import StrikePath, follow_line, line_deviation
+from swingstrike.arm.strike_config import StrikeTrajectoryConfig
+from swingstrike.arm.strike_line import (CarriedPath, carried_strike_path, strike_line,
+                                         walk_strike_line)
+from swingstrike.arm.strike_path import StrikePath, line_deviation
 from swingstrike.arm.time_law import plan_time_law
 from swingstrike.refusal import Refusal, RefusalReason
 
-
-@dataclass(frozen=True)
-class StrikeTrajectoryConfig:
-    """Settings of the strike sequencer's trajectory logic.
-
-    ``command_lead_s``: how much earlier than the arm must be somewhere its setpoint is
-    sent (the controller's latency plus its servo lag, ``ControllerConfig.effective_delay_s``
-    plus half the streaming period); the motion is planned in arm time and
-    ``StrikeMotion.setpoint(t_send)`` samples it at t_send + lead. Default 0.272 s = the
-    default controller's 0.23 s latency + 0.04 s servo lag + 2 ms (half a 250 Hz period).
-    ``min_hold_s``: shortest hold at P0 before the strike starts.
-    ``wait_at_start``: True = the paper's order (wait tau2 where the arm is, then go to P0
-    and strike at once); False = go to P0 at once and wait there.
-    ``limit_fraction``: share of each velocity/acceleration/jerk limit planned motions may
-    use (headroom for the servo).
-    ``path_spacing_m``: spacing of the IK samples along the strike line.
-    ``max_joint_step_rad``: largest joint change allowed between neighbouring samples
-    (larger = the IK jumped branch: the line is not continuously reachable).
-    ``pose_tolerance_m``/``normal_tolerance_rad``: how far the given q_impact and q_p1 may put
-    the racket off the line through P0, and their normals off P0's.
-    ``line_tolerance_m``: largest allowed racket deviation from the line between samples.
-    ``end_margin_m``: the impact point must be this far inside P0P1.
-    ``rest_tolerance``: |dq|, |ddq| below this count as at rest.
-    ``max_strike_duration_s``: slower strikes (P0 to P1) are refused (TOO_SLOW).
-    ``null_space_gain`` (rad/m per unit gradient), ``limit_zone`` (share of each joint's
-    range) and ``wrist_zone_rad``: the use of the free roll along the strike line to stay
-    clear of joint limits and the straight wrist (``follow_line``); gain 0 turns it off.
-    """
-
-    command_lead_s: float = 0.272
-    min_hold_s: float = 0.05
-    wait_at_start: bool = True
-    limit_fraction: float = 0.98
-    path_spacing_m: float = 0.01
-    max_joint_step_rad: float = 0.1
-    pose_tolerance_m: float = 1e-3
-    normal_tolerance_rad: float = 2e-3
-    line_tolerance_m: float = 1e-4
-    end_margin_m: float = 0.02
-    rest_tolerance: float = 1e-6
-    max_strike_duration_s: float = 5.0
-    null_space_gain: float = 1.0
-    limit_zone: float = 0.15
-    wrist_zone_rad: float = 0.4
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if f.name == "wait_at_start":
-                object.__setattr__(self, f.name, bool(v))
-                continue
-            v = float(v)
-            if not math.isfinite(v) or v < 0.0:
-                raise ValueError(f"StrikeTrajectoryConfig.{f.name} must be finite and >= 0")
-            object.__setattr__(self, f.name, v)
-        if not 0.0 < self.limit_fraction <= 1.0:
-            raise ValueError("StrikeTrajectoryConfig.limit_fraction must be in (0, 1]")
-        if self.path_spacing_m <= 0.0 or self.max_joint_step_rad <= 0.0:
-            raise ValueError("StrikeTrajectoryConfig: path_spacing_m and max_joint_step_rad "
-                             "must be > 0")
+__all__ = ["CarriedPath", "StrikeMotion", "StrikeTrajectoryConfig", "plan_strike_motion",
+           "strike_configurations"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,7 +40,8 @@ class StrikeMotion:
     ``tau3_s`` = strike start to impact. ``line_deviation_m``/``normal_deviation_rad`` are the
     worst racket deviations from the strike line and its normal over the strike (checked by
     forward kinematics between the IK samples). ``q_p0``/``q_impact``/``q_p1`` are the
-    configurations of the recomputed joint path (same racket poses as the planner's);
+    configurations of the joint path followed (the plan's carried one or the one walked
+    here: same racket poses as the planner's);
     ``p0_m``, ``p1_m``, ``impact_m``, ``normal``, ``direction`` the line in the stand frame;
     ``approach`` the start -> P0 trajectory, ``path`` q(s), ``s_to_impact``/``s_to_rest``
     the two halves of the time law s(t).
@@ -181,15 +128,18 @@ def _check_vector(v: ArrayLike, name: str) -> FloatArray | Refusal:
 
 def plan_strike_motion(arm: Puma560, config: StrikeTrajectoryConfig, *, t_now_s: float,
                        start: JointState, q_p0: ArrayLike, q_impact: ArrayLike,
-                       q_p1: ArrayLike, t_strike_s: float,
-                       speed_m_s: float) -> StrikeMotion | Refusal:
+                       q_p1: ArrayLike, t_strike_s: float, speed_m_s: float,
+                       path: CarriedPath | None = None) -> StrikeMotion | Refusal:
     """Plan the strike of paper section 6, or refuse with the reason.
 
     The racket line is the one through FK(q_p0) and FK(q_p1) (the planner's P0 and P1,
     |P0P1| = 40 cm in the paper) with FK(q_p0)'s normal held fixed; the impact point is
-    FK(q_impact), which must lie on it. The joint path along the line is recomputed from
-    q_p0 (``follow_line``) so the racket stays on it; q_impact and q_p1 are only checked
-    for their racket poses.
+    FK(q_impact), which must lie on it (``strike_line``). The joint path along the line is
+    the one the committed plan carries (``path``: walked once by the planner from q_p0,
+    checked here by ``carried_strike_path``, also for its racket's deviation from the line
+    and the normal), or, for a plan without one (an old log), walked here from q_p0
+    (``follow_line``), so the racket stays on it; q_impact and q_p1 are only checked for
+    their racket poses.
 
     Timing (all in arm time; setpoints are sent ``command_lead_s`` earlier):
     t_begin = max(start.t_s, t_now + lead), the first moment new setpoints can act;
@@ -235,43 +185,30 @@ def plan_strike_motion(arm: Puma560, config: StrikeTrajectoryConfig, *, t_now_s:
     if t_strike_s <= t_begin:
         return Refusal(RefusalReason.TOO_LATE, f"t_s - t_now = {t_strike_s - t_now_s:.3f} s is "
                                                f"not more than the command lead {lead:.3f} s")
-    # --- the strike line
-    pose0 = arm.fk(vecs["q_p0"])
-    pose1 = arm.fk(vecs["q_p1"])
-    posei = arm.fk(vecs["q_impact"])
-    p0, p1, pi_ = pose0.position_m, pose1.position_m, posei.position_m
-    normal = pose0.normal
-    length = float(np.linalg.norm(p1 - p0))
-    if length < 4.0 * config.end_margin_m:
-        return Refusal(RefusalReason.INVALID_INPUT, f"|P0P1| = {length:.4f} m is too short")
-    direction = (p1 - p0) / length
-    s_imp = float(np.dot(pi_ - p0, direction))
-    off_line = float(np.linalg.norm(pi_ - p0 - s_imp * direction))
-    if off_line > config.pose_tolerance_m:
-        return Refusal(RefusalReason.INCONSISTENT,
-                       f"impact point is {off_line * 1e3:.2f} mm off the line P0P1")
-    if not config.end_margin_m <= s_imp <= length - config.end_margin_m:
-        return Refusal(RefusalReason.INCONSISTENT,
-                       f"impact point at s = {s_imp:.3f} m is not inside P0P1 (0..{length:.3f})")
-    for name, pose in (("q_impact", posei), ("q_p1", pose1)):
-        ang = angle_between(pose.normal, normal)
-        if ang > config.normal_tolerance_rad:
-            return Refusal(RefusalReason.INCONSISTENT,
-                           f"{name}'s racket normal is {math.degrees(ang):.3f} deg off P0's")
-    path = follow_line(arm, vecs["q_p0"], p0, direction, normal, length,
-                       spacing_m=config.path_spacing_m,
-                       max_joint_step_rad=config.max_joint_step_rad,
-                       null_space_gain=config.null_space_gain, limit_zone=config.limit_zone,
-                       wrist_zone_rad=config.wrist_zone_rad)
-    if isinstance(path, Refusal):
-        return path
-    law = plan_time_law(path, s_imp, float(speed_m_s), lim, frac,
+    # --- the strike line and its joint path: the plan's, checked, or walked here
+    line = strike_line(arm, config, vecs["q_p0"], vecs["q_impact"], vecs["q_p1"])
+    if isinstance(line, Refusal):
+        return line
+    p0, direction, normal, s_imp = line.p0_m, line.direction, line.normal, line.s_impact_m
+    deviation: tuple[float, float] | None = None     # (m, rad), known for a carried path
+    strike: StrikePath | Refusal
+    if path is None:
+        strike = walk_strike_line(arm, config, line, vecs["q_p0"])
+    else:
+        checked = carried_strike_path(arm, config, line, vecs["q_p0"], path)
+        if isinstance(checked, Refusal):
+            return checked
+        strike = checked.path
+        deviation = (checked.line_deviation_m, checked.normal_deviation_rad)
+    if isinstance(strike, Refusal):
+        return strike
+    law = plan_time_law(strike, s_imp, float(speed_m_s), lim, frac,
                         max_duration_s=config.max_strike_duration_s)
     if isinstance(law, Refusal):
         return law
     seg_a, seg_b = law
     tau3 = float(seg_a.duration)
-    approach = approach_trajectory(start, path.q_samples[0], lim, frac)
+    approach = approach_trajectory(start, strike.q_samples[0], lim, frac)
     if isinstance(approach, Refusal):
         return approach
     t_app = float(approach.duration)
@@ -288,7 +225,9 @@ def plan_strike_motion(arm: Puma560, config: StrikeTrajectoryConfig, *, t_now_s:
         t_depart = t_begin
     t_arrive = t_depart + t_app
     t_strike_start = t_strike_s - tau3
-    dev, ndev = line_deviation(arm, path, p0, direction, normal)
+    if deviation is None:
+        deviation = line_deviation(arm, strike, p0, direction, normal)
+    dev, ndev = deviation
     if dev > config.line_tolerance_m:
         return Refusal(RefusalReason.LINE_UNREACHABLE, f"racket leaves the strike line by "
                                                        f"{dev * 1e3:.3f} mm between IK samples")
@@ -297,10 +236,12 @@ def plan_strike_motion(arm: Puma560, config: StrikeTrajectoryConfig, *, t_now_s:
         t_strike_start_s=t_strike_start, t_strike_s=float(t_strike_s),
         t_end_s=float(t_strike_s) + float(seg_b.duration), tau1_s=tau1, tau2_s=slack,
         tau3_s=tau3, command_lead_s=lead, speed_m_s=float(speed_m_s), q_start=start.q.copy(),
-        q_p0=path.q_samples[0].copy(), q_impact=path.q(s_imp), q_p1=path.q_samples[-1].copy(),
-        p0_m=p0, p1_m=p1, impact_m=p0 + s_imp * direction, normal=normal, direction=direction,
+        q_p0=strike.q_samples[0].copy(), q_impact=strike.q(s_imp),
+        q_p1=strike.q_samples[-1].copy(),
+        p0_m=p0, p1_m=line.p1_m, impact_m=p0 + s_imp * direction, normal=normal,
+        direction=direction,
         s_impact_m=s_imp, line_deviation_m=dev, normal_deviation_rad=ndev,
-        approach=JointTrajectory(t_depart, approach), path=path, s_to_impact=seg_a,
+        approach=JointTrajectory(t_depart, approach), path=strike, s_to_impact=seg_a,
         s_to_rest=seg_b)
 
 
@@ -309,9 +250,11 @@ def strike_configurations(arm: Puma560, *, impact_m: ArrayLike, normal: ArrayLik
                           q_near: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray] | Refusal:
     """(q_p0, q_impact, q_p1) for a racket contact point ``impact_m`` (stand frame), plate
     ``normal``, strike ``direction`` (default: the normal) and P0/P1 at -+``half_length_m``
-    along it: P0 by IK nearest ``q_near``, then the impact and P1 by IK nearest the
-    previous one (a helper for the planner and tests; the motion planner re-follows the
-    line itself)."""
+    along it: the arm's closed-form IK (``Puma560.ik``) at these three points only, P0
+    nearest ``q_near``, then the impact and P1 nearest the previous one. A helper for the
+    benchmarks (tools/bench/arm.py) and tests, not a walk of the line: the planner's
+    configurations come from ``swingstrike.planning.kinematics.StrokeKinematics`` and the
+    joint path between them from ``strike_line.strike_path``."""
     c = np.asarray(impact_m, dtype=float).reshape(-1)
     n = np.asarray(normal, dtype=float).reshape(-1)
     if c.shape != (3,) or n.shape != (3,) or not (np.all(np.isfinite(c))

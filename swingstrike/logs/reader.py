@@ -1,8 +1,10 @@
-"""Reading MCAP logs record by record: every segment of a run as one log, in log-time order.
+"""Reading an MCAP log file record by record: the scanner and what it found (LogScan).
 
 The scanner reads what is there, chunk by chunk, and says where a file stops (a log cut by a
-SIGKILL or a power cut is read up to its last whole chunk); :func:`scan_log` reads a run's
-segments as one log, :func:`iter_ordered` gives their messages in log-time order.
+SIGKILL or a power cut is read up to its last whole chunk); the records themselves are
+opened and parsed by swingstrike.logs.records. swingstrike.logs.merged's :func:`scan_log`
+reads a run's segments as one log, its :func:`iter_ordered` gives their messages in
+log-time order.
 """
 
 from __future__ import annotations
@@ -11,7 +13,6 @@ import dataclasses
 import io
 import os
 import struct
-import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,13 +24,12 @@ from mcap.opcode import Opcode
 from mcap.records import (Attachment, Channel, ChunkIndex, DataEnd, Footer, Header, Message,
                           Metadata, Schema, Statistics)
 
+from swingstrike.logs.records import (CHUNK_FIXED, MAGIC, RECORD_HEAD, RECORD_READERS,
+                                      SKIPPED_OPCODES, open_chunk, opname)
 from swingstrike.logs.segments import LogError
 
 
-MAGIC = b"\x89MCAP0\r\n"
 FRAME_SCHEMA = "swingstrike.Frame"
-RECORD_HEAD = struct.Struct("<BQ")
-_CHUNK_FIXED = struct.Struct("<QQQII")   # start, end, uncompressed size, crc, compression length
 
 MessageHook = Callable[[Channel, "Schema | None", Message], None]
 
@@ -188,11 +188,11 @@ class LogScan:
                 data = f.read(unit.compressed_size)
         except OSError as exc:
             raise LogError(f"{path}: cannot read ({exc.strerror})") from None
-        records, problem = _open_chunk(unit, data)
-        if problem:
+        opened = open_chunk(data, unit.compression, unit.uncompressed_size, unit.crc)
+        if opened.problem:
             raise LogError(f"{path}: chunk at offset {unit.offset} changed since it "
-                           f"was checked: {problem}")
-        messages = [r for r in records if isinstance(r, Message)]
+                           f"was checked: {opened.problem}")
+        messages = [r for r in opened.records if isinstance(r, Message)]
         return messages if unit.channel_map is None else remap_channels(messages, unit.channel_map)
 
 
@@ -205,86 +205,6 @@ def remap_channels(messages: list[Message], channel_map: dict[int, int]) -> list
             continue
         out.append(m if cid == m.channel_id else dataclasses.replace(m, channel_id=cid))
     return out
-
-
-def _decompress(compression: str, data: bytes, size: int) -> bytes:
-    if compression == "zstd":
-        import zstandard  # noqa: PLC0415 - only for zstd chunks
-
-        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
-    if compression == "lz4":
-        import lz4.frame  # noqa: PLC0415 - only for lz4 chunks
-
-        return lz4.frame.decompress(data)
-    if compression == "":
-        return data
-    raise ValueError(f"unsupported compression {compression!r}")
-
-
-def _parse_records(raw: bytes) -> list[Any]:
-    """Schemas, channels and messages of a decompressed chunk; raises on malformed records."""
-    stream = ReadDataStream(io.BytesIO(raw))
-    out: list[Any] = []
-    end = len(raw)
-    while stream.count < end:
-        if end - stream.count < 9:
-            raise ValueError("record header cut short")
-        opcode = stream.read1()
-        length = stream.read8()
-        body_end = stream.count + length
-        if body_end > end:
-            raise ValueError(f"record of {length} bytes overruns the chunk")
-        if opcode == Opcode.SCHEMA:
-            out.append(Schema.read(stream))
-        elif opcode == Opcode.CHANNEL:
-            out.append(Channel.read(stream))
-        elif opcode == Opcode.MESSAGE:
-            if length < 22:
-                raise ValueError("message record too short")
-            out.append(Message.read(stream, length))
-        if stream.count > body_end:
-            raise ValueError(f"opcode 0x{opcode:02x} record longer than its length")
-        if stream.count < body_end:
-            stream.read(body_end - stream.count)
-    return out
-
-
-def _open_chunk(unit: Unit, data: bytes) -> tuple[list[Any], str]:
-    """Decompress, CRC-check and parse a chunk: (records, '') or ([], what is wrong)."""
-    try:
-        raw = _decompress(unit.compression, data, unit.uncompressed_size)
-    except ValueError as exc:
-        if "unsupported" in str(exc):
-            return [], str(exc)
-        return [], f"corrupt: cannot decompress ({exc})"
-    except Exception as exc:  # noqa: BLE001 - zstd/lz4 raise their own error types
-        return [], f"corrupt: cannot decompress ({type(exc).__name__}: {exc})"
-    if len(raw) != unit.uncompressed_size:
-        return [], (f"corrupt: {len(raw)} bytes after decompression, header says "
-                    f"{unit.uncompressed_size}")
-    if unit.crc and zlib.crc32(raw) != unit.crc:
-        return [], "crc mismatch"
-    try:
-        return _parse_records(raw), ""
-    except (EndOfFile, ValueError, struct.error, UnicodeDecodeError) as exc:
-        return [], f"corrupt: malformed records inside ({exc or type(exc).__name__})"
-
-
-def _opname(opcode: int) -> str:
-    try:
-        return Opcode(opcode).name
-    except ValueError:
-        return f"opcode 0x{opcode:02x}"
-
-
-_READERS: dict[int, Callable[[ReadDataStream], Any]] = {
-    Opcode.HEADER: Header.read, Opcode.FOOTER: Footer.read, Opcode.SCHEMA: Schema.read,
-    Opcode.CHANNEL: Channel.read, Opcode.METADATA: Metadata.read,
-    Opcode.ATTACHMENT: Attachment.read, Opcode.DATA_END: DataEnd.read,
-    Opcode.STATISTICS: Statistics.read, Opcode.CHUNK_INDEX: ChunkIndex.read,
-}
-_SKIPPED = {Opcode.MESSAGE_INDEX, Opcode.ATTACHMENT_INDEX, Opcode.METADATA_INDEX,
-            Opcode.SUMMARY_OFFSET}
 
 
 class _Scanner:
@@ -333,18 +253,18 @@ class _Scanner:
 
     def chunk(self, offset: int, length: int) -> str:
         """Read one complete chunk record; returns '' or why it is invalid."""
-        fixed = self.f.read(_CHUNK_FIXED.size)
-        if len(fixed) < _CHUNK_FIXED.size or length < _CHUNK_FIXED.size + 8:
+        fixed = self.f.read(CHUNK_FIXED.size)
+        if len(fixed) < CHUNK_FIXED.size or length < CHUNK_FIXED.size + 8:
             return "chunk record too short"
-        start, end, usize, crc, clen = _CHUNK_FIXED.unpack(fixed)
-        if _CHUNK_FIXED.size + clen + 8 > length:
+        start, end, usize, crc, clen = CHUNK_FIXED.unpack(fixed)
+        if CHUNK_FIXED.size + clen + 8 > length:
             return "chunk compression name overruns the record"
         try:
             compression = self.f.read(clen).decode()
         except UnicodeDecodeError:
             return "chunk compression name is not text"
         (dlen,) = struct.unpack("<Q", self.f.read(8))
-        data_offset = offset + 9 + _CHUNK_FIXED.size + clen + 8
+        data_offset = offset + 9 + CHUNK_FIXED.size + clen + 8
         if data_offset + dlen > offset + 9 + length:
             return "chunk data overruns the record"
         unit = Unit(index=len(self.scan.units), offset=offset, length=9 + length,
@@ -352,10 +272,11 @@ class _Scanner:
                     data_offset=data_offset, compressed_size=dlen, uncompressed_size=usize,
                     crc=crc)
         self.scan.units.append(unit)
-        records, problem = _open_chunk(unit, self.f.read(dlen))
-        if problem:
-            unit.status = problem
+        opened = open_chunk(self.f.read(dlen), compression, usize, crc)
+        if opened.problem:
+            unit.status = opened.problem
             return ""
+        records = opened.records
         for rec in records:
             if isinstance(rec, Schema):
                 self.register_schema(rec)
@@ -372,7 +293,7 @@ class _Scanner:
 
     def tail(self, offset: int, opcode: int, length: int) -> None:
         have = self.scan.size - offset
-        tail = TruncatedTail(offset=offset, opcode=_opname(opcode), have_bytes=have,
+        tail = TruncatedTail(offset=offset, opcode=opname(opcode), have_bytes=have,
                              need_bytes=9 + length)
         if opcode == Opcode.CHUNK:
             fixed = self.f.read(16)
@@ -404,7 +325,7 @@ class _Scanner:
                 return
             if end > scan.size:
                 self.tail(offset, opcode, length)
-                scan.stop_reason = (f"truncated {_opname(opcode)} record at offset {offset} "
+                scan.stop_reason = (f"truncated {opname(opcode)} record at offset {offset} "
                                     f"({scan.size - offset} of {9 + length} bytes present)")
                 return
             if opcode != Opcode.MESSAGE:
@@ -415,7 +336,7 @@ class _Scanner:
                 problem = self.record(offset, opcode, length)
             if problem:
                 scan.invalid = True
-                scan.stop_reason = f"invalid {_opname(opcode)} record at offset {offset}: {problem}"
+                scan.stop_reason = f"invalid {opname(opcode)} record at offset {offset}: {problem}"
                 return
             offset = end
             f.seek(offset)
@@ -435,10 +356,10 @@ class _Scanner:
 
     def record(self, offset: int, opcode: int, length: int) -> str:
         scan = self.scan
-        if opcode in _SKIPPED:
+        if opcode in SKIPPED_OPCODES:
             return ""
-        if opcode != Opcode.MESSAGE and opcode not in _READERS:
-            scan.problems.append(f"unknown {_opname(opcode)} record at offset {offset} skipped")
+        if opcode != Opcode.MESSAGE and opcode not in RECORD_READERS:
+            scan.problems.append(f"unknown {opname(opcode)} record at offset {offset} skipped")
             return ""
         body = self.f.read(length)
         stream = ReadDataStream(io.BytesIO(body))
@@ -448,7 +369,7 @@ class _Scanner:
                     return "message record too short"
                 rec: Any = Message.read(stream, length)
             else:
-                rec = _READERS[opcode](stream)
+                rec = RECORD_READERS[opcode](stream)
         except (EndOfFile, struct.error, UnicodeDecodeError) as exc:
             return f"malformed ({exc or type(exc).__name__})"
         if stream.count > length:

@@ -15,7 +15,8 @@ from mcap.opcode import Opcode
 from mcap.records import Channel, Header, Message, Schema
 from mcap.writer import CompressionType, Writer
 
-from swingstrike.logs.reader import MAGIC, RECORD_HEAD, TruncatedTail, Unit, scan_file
+from swingstrike.logs.reader import TruncatedTail, Unit, scan_file
+from swingstrike.logs.records import MAGIC, RECORD_HEAD
 from swingstrike.logs.segments import LogError
 
 

@@ -34,8 +34,9 @@ class StrokeKinematics:
     walking the strike line in ``steps`` equal steps per half (0.1 m each by default) of
     damped least squares (the same 5-row
     task as ``Puma560.ik_dls``: contact point and normal, roll about the normal free),
-    which keeps the branch and changes the roll minimally, as the sequencer's own
-    ``follow_line`` will when it re-follows the line from P0. ``ik_dls``'s single long
+    which keeps the branch and changes the roll minimally, as the arm's ``follow_line``
+    will when the committed plan's line is walked from P0 (``StrikePlanner.commit``; that
+    dense walk is the path the sequencer follows). ``ik_dls``'s single long
     jump of 0.2 m is unreliable (it can stall against a joint limit); short steps converge
     in 2-3 iterations each.
     """

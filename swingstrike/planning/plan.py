@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from swingstrike.arm.puma560 import Puma560
+from swingstrike.arm.strike_path import StrikePath
 from swingstrike.estimation.model import MotionModel
 from swingstrike.planning.geometry import StandGeometry, Vec, to_base_frame
 from swingstrike.planning.kinematics import StrokeConfigurations
@@ -83,7 +84,10 @@ class Plan:
     ``slack_s`` = t_s - t_plan - tau1 - margin (> 0); ``commit_time_s`` = t_s - tau1 - margin:
     the latest moment the arm may still wait; after it the plan does not change.
     ``root_index``/``root_group``/``root_kind``: which root (:class:`Root`). ``plan_id``: the
-    same while re-planning keeps the same root.
+    same while re-planning keeps the same root. ``path``: the joint path of the strike
+    line from q_p0, walked once when the plan is committed (:meth:`StrikePlanner.commit`)
+    and carried to the sequencer; None before (re-plans do not pay for it) and when the
+    walk is refused (the sequencer's own walk then refuses the plan).
     """
 
     plan_id: int
@@ -121,6 +125,7 @@ class Plan:
     commit_time_s: float
     models: tuple[ModelRef, ...]
     errors: ExpectedErrors
+    path: StrikePath | None = None
 
 
 @dataclass

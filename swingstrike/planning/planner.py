@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator, Sequence
+from dataclasses import replace
 
 import numpy as np
 
 from swingstrike.arm.puma560 import IkFailure, Puma560
+from swingstrike.arm.strike_line import strike_path
 from swingstrike.estimation.model import MotionModel, position_sigma_at
 from swingstrike.planning.aiming import aim
 from swingstrike.planning.clearance import PlateClearance
@@ -24,14 +26,10 @@ from swingstrike.planning.kinematics import StrokeConfigurations, StrokeKinemati
 from swingstrike.planning.memory import FailureMemory
 from swingstrike.planning.outcome import Misses, OutcomePredictor
 from swingstrike.planning.plan import Candidate, Fragile, Plan, make_plan
-from swingstrike.planning.strike_time import (
-    Root,
-    TauTable,
-    ball_roots,
-    bisector_roots,
-    combo_roots,
-    target_roots,
-)
+from swingstrike.planning.ball_roots import ball_roots, bisector_roots
+from swingstrike.planning.combo_roots import combo_roots
+from swingstrike.planning.strike_time import Root, TauTable
+from swingstrike.planning.target_roots import target_roots
 from swingstrike.planning.timing import ArmTiming, reach_radius_m
 from swingstrike.refusal import Refusal, RefusalReason
 
@@ -44,7 +42,8 @@ class StrikePlanner:
     instance remembers the last plan: a re-plan that keeps the same root keeps its plan id
     and warm-starts the inverse kinematics from it; once ``t_now`` passes the plan's
     :meth:`commit_time_s` the same plan is returned unchanged until its t_s (then it is
-    forgotten). :meth:`reset` forgets it at once (new trial).
+    forgotten). :meth:`commit` gives the committed plan its strike line's joint path (for
+    the sequencer). :meth:`reset` forgets it at once (new trial).
     """
 
     def __init__(self, config: PlannerConfig, arm: Puma560, stand: StandGeometry) -> None:
@@ -82,6 +81,20 @@ class StrikePlanner:
         """The time after which ``plan`` must not change: the arm must leave for P0 then,
         t_s - tau1 - margin (tau1 includes the command lead)."""
         return plan.t_s - plan.tau1_s - self.config.margin_s
+
+    def commit(self, plan: Plan) -> Plan:
+        """``plan``, committed (past :meth:`commit_time_s`), with the joint path of its
+        strike line: walked once here from its q_p0 exactly as the sequencer's
+        ``plan_strike_motion`` would walk it (``strike_path``, the trajectory settings of
+        the config), so that the sequencer's real-time process does not; without one when
+        the walk is refused (the sequencer then walks and refuses it the same way). Later
+        calls of :meth:`plan` return the plan with its path."""
+        path = strike_path(self.arm, self.config.trajectory, plan.q_p0, plan.q_impact,
+                           plan.q_p1)
+        committed = replace(plan, path=None if isinstance(path, Refusal) else path)
+        if self._last is plan:
+            self._last = committed
+        return committed
 
     def plan(self, models: Sequence[MotionModel | None], operation: str, t_now_s: float,
              q_current: np.ndarray) -> Plan | Refusal:

@@ -1,4 +1,8 @@
-"""The simulated overhead camera: exact pinhole projection, fast rendering of the balls' fields."""
+"""The simulated overhead camera: its configuration and the Camera that projects and renders.
+
+The exact pinhole projection is swingstrike.sim.projection, the compositing of the fields
+swingstrike.sim.render (its numba kernels swingstrike.sim.render_kernels).
+"""
 
 from __future__ import annotations
 
@@ -7,22 +11,15 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
 from typing import Any
 
-import cv2
 import numpy as np
 
 from swingstrike.camera_model import image_plane_mm, pixel_of_image_plane
-from swingstrike.sim import render_kernels
+from swingstrike.sim.projection import PinholeProjection
+from swingstrike.sim.render import FieldRenderer
 from swingstrike.stand import CameraMount, packaged_stand
 
-# Mean of mu = sqrt(1 - (d/rho)^2) over a disc of radius rho: the shading term is
-# centred on it so that ``ball_grey`` is the disc's mean grey.
-_MEAN_MU = 2.0 / 3.0
-# Strings are clipped where they come this close (m, along the optical axis) to the
-# camera's plane; their pivots lie in it, i.e. at infinity in the image.
-_STRING_MIN_DEPTH_M = 0.3
 # The defaults of the mounting fields: the packaged stand's camera.
 _MOUNT = packaged_stand().camera
-
 
 @dataclass(frozen=True)
 class CameraConfig:
@@ -148,99 +145,49 @@ class CameraConfig:
 class Camera:
     """A pinhole camera above the stand, looking down, that renders 8-bit grey fields.
 
-    Camera frame: x_c along increasing col, y_c along increasing row, z_c along the
-    optical axis (down). With no yaw or tilt x_c = +x, y_c = -y, z_c = -z of the stand
-    (a non-reflecting mounting: stand +x to increasing col, +y to decreasing row). A
-    stand point p has camera coordinates p_c = R^T (p - C) (C = optical centre, R's
-    columns = the camera axes in the stand frame) and the exact pinhole image
-
-        col = W/2 + o_c + (f/sp) x_c / z_c,   row = H/2 + o_r + (f/sp) y_c / z_c
-
-    in the pixel convention of docs/conventions.md (pixel (c, r) covers [c, c+1) x
-    [r, r+1); o = principal_offset_px).
+    Geometry: :attr:`projection`, the exact pinhole of the mounting
+    (swingstrike.sim.projection.PinholeProjection: camera frame, p_c = R^T (p - C), col =
+    W/2 + o_c + (f/sp) x_c / z_c, row = H/2 + o_r + (f/sp) y_c / z_c in the pixel
+    convention of docs/conventions.md). Rendering: :attr:`renderer`
+    (swingstrike.sim.render.FieldRenderer).
 
     ``seed`` fixes the static background texture and the sensor-noise bank; the noise of
-    each field is drawn from the ``rng`` passed to :meth:`render`.
+    each field is drawn from the ``rng`` passed to :meth:`render`. ``compiled``: balls and
+    strings composited by the numba kernels (swingstrike.sim.render_kernels) or by the
+    numpy reference they match to the bit.
     """
 
     def __init__(self, config: CameraConfig | None = None, seed: int = 0, *,
                  compiled: bool = True) -> None:
         self.config = cfg = config or CameraConfig()
-        # balls and strings composited by the numba kernels (swingstrike.sim.render_kernels)
-        # or by the numpy reference they match to the bit
         self.compiled = compiled
-        if compiled:
-            render_kernels.warm_up()
         self.width_px = cfg.width_px
         self.height_px = cfg.height_px
         self.focal_px = cfg.focal_length_mm / cfg.pixel_pitch_mm
         self.ball_radius_m = 0.5 * cfg.ball_diameter_m
         self.field_period_s = 1.0 / cfg.field_rate_hz
         self.exposure_s = min(cfg.exposure_s, self.field_period_s)
-        self._centre = np.asarray(cfg.optical_centre_m, dtype=np.float64)
-        self._rot = _camera_rotation(cfg.yaw_rad, cfg.tilt_rad)
-        self._centre_f = tuple(map(float, self._centre))
-        self._rot_f = tuple(tuple(map(float, row)) for row in self._rot)
-        self._axis_px = (0.5 * cfg.width_px + cfg.principal_offset_px[0],
-                         0.5 * cfg.height_px + cfg.principal_offset_px[1])
-        texture_seq, noise_seq = np.random.SeedSequence(seed).spawn(2)
-        self._reflectance, self._gain = self._make_background(np.random.default_rng(texture_seq))
-        self._background_f = self._reflectance * self._gain
-        # A bank of noise four fields long; a field takes H W consecutive values of it from
-        # a random offset, laid out row by row. A fresh full-field Gaussian draw costs
-        # ~1.7 ms here (the budget of a whole render is well under 1 ms); a contiguous run
-        # adds to the field at memory speed (a 2-D crop of a wider bank is strided, ~2.5x
-        # slower); two fields share noise only when their offsets coincide, probability
-        # 1 / (3 H W) per pair.
-        h, w = cfg.height_px, cfg.width_px
-        self._noise_varies = cfg.noise_sigma_grey > 0.0
-        if self._noise_varies:
-            self._noise = (np.random.default_rng(noise_seq)
-                           .standard_normal(4 * h * w, dtype=np.float32)
-                           * np.float32(cfg.noise_sigma_grey))
-        else:
-            self._noise = np.zeros(h * w, dtype=np.float32)
-        # Pixel sample positions: centres (c + 0.5, r + 0.5); with interlace the field
-        # row integrates the half-row line of its parity, centred at r + p/2 + 1/4.
-        self._col_centres = np.arange(w, dtype=np.float32) + np.float32(0.5)
-        row_offset = 0.25 + 0.5 * cfg.field_parity if cfg.interlace else 0.5
-        self._row_centres = np.arange(h, dtype=np.float32) + np.float32(row_offset)
-        self._row_footprint = 0.5 if cfg.interlace else 1.0
+        self.projection = PinholeProjection(
+            cfg.optical_centre_m, cfg.yaw_rad, cfg.tilt_rad, self.focal_px,
+            (0.5 * cfg.width_px + cfg.principal_offset_px[0],
+             0.5 * cfg.height_px + cfg.principal_offset_px[1]),
+            self.ball_radius_m)
+        self.renderer = FieldRenderer(cfg, self.projection, seed, compiled=compiled)
 
     # ---- geometry ---------------------------------------------------------------------
 
     def camera_coordinates(self, points_m: np.ndarray) -> np.ndarray:
         """Camera-frame coordinates p_c = R^T (p - C) of stand points (n, 3) m."""
-        p = np.asarray(points_m, dtype=np.float64).reshape(-1, 3)
-        return (p - self._centre) @ self._rot
-
-    def _camera_point(self, p: tuple[float, float, float]) -> tuple[float, float, float]:
-        """:meth:`camera_coordinates` of one point, in plain floats."""
-        d0, d1, d2 = p[0] - self._centre_f[0], p[1] - self._centre_f[1], p[2] - self._centre_f[2]
-        r = self._rot_f
-        return (d0 * r[0][0] + d1 * r[1][0] + d2 * r[2][0],
-                d0 * r[0][1] + d1 * r[1][1] + d2 * r[2][1],
-                d0 * r[0][2] + d1 * r[1][2] + d2 * r[2][2])
+        return self.projection.camera_coordinates(points_m)
 
     def project(self, points_m: np.ndarray) -> np.ndarray:
         """Exact pinhole image (col, row) px of stand points (n, 3) m; NaN behind the camera."""
-        return self._image_of(self.camera_coordinates(points_m))[0]
+        return self.projection.image_of(self.camera_coordinates(points_m))[0]
 
     def unproject(self, pixels_px: np.ndarray, z_m: float | np.ndarray) -> np.ndarray:
-        """Stand points (n, 3) m on the planes z = z_m that image at (col, row) px (n, 2).
-
-        The ray through pixel position (col, row) has camera direction
-        d_c = ((col - W/2 - o_c) sp/f, (row - H/2 - o_r) sp/f, 1); the point is
-        C + s R d_c with s chosen so that its z equals z_m.
-        """
-        px = np.asarray(pixels_px, dtype=np.float64).reshape(-1, 2)
-        dc = np.empty((px.shape[0], 3))
-        dc[:, 0] = (px[:, 0] - self._axis_px[0]) / self.focal_px
-        dc[:, 1] = (px[:, 1] - self._axis_px[1]) / self.focal_px
-        dc[:, 2] = 1.0
-        d = dc @ self._rot.T
-        s = (np.asarray(z_m, dtype=np.float64) - self._centre[2]) / d[:, 2]
-        return self._centre + s[:, None] * d
+        """Stand points (n, 3) m on the planes z = z_m that image at (col, row) px (n, 2)
+        (the ray through the pixel: swingstrike.sim.projection.PinholeProjection.unproject)."""
+        return self.projection.unproject(pixels_px, z_m)
 
     def depth_m(self, points_m: np.ndarray) -> np.ndarray:
         """Depth z_c of stand points (n, 3) m along the optical axis, m."""
@@ -257,7 +204,7 @@ class Camera:
         centroid lies up to 0.05 px beyond the projected centre; the disc model leaves
         both out.)
         """
-        return self._image_of(self.camera_coordinates(points_m))[1]
+        return self.projection.image_of(self.camera_coordinates(points_m))[1]
 
     def image_diameter_px(self, point_m: Sequence[float] | np.ndarray) -> float:
         """Image diameter (px) of a ball centred at stand point (x, y, z) m; grows as it rises."""
@@ -298,7 +245,7 @@ class Camera:
 
     def background(self) -> np.ndarray:
         """The noise-free static background, uint8 (H, W): what a background capture tends to."""
-        return np.clip(np.rint(self._background_f), 0, 255).astype(np.uint8)
+        return self.renderer.background()
 
     def render(self, ball_centres_m: np.ndarray, rng: np.random.Generator,
                pivots_m: np.ndarray | None = None) -> np.ndarray:
@@ -327,16 +274,16 @@ class Camera:
         if not np.all(np.isfinite(centres)):
             raise ValueError("ball_centres_m must be finite")
         n_sub, n_balls, _ = centres.shape
-        frame = self._background_f.copy()
+        frame = self.renderer.background_f32.copy()
         if n_balls:
             pc = self.camera_coordinates(centres.reshape(-1, 3))
-            uv, rad = self._image_of(pc)
+            uv, rad = self.projection.image_of(pc)
             uv = uv.reshape(n_sub, n_balls, 2)
             rad = rad.reshape(n_sub, n_balls)
             depth = pc[:, 2].reshape(n_sub, n_balls).mean(axis=0)
             for b in np.argsort(-depth):           # far first, near last (occlusion)
                 if np.all(np.isfinite(rad[:, b])):
-                    self._draw_ball(frame, uv[:, b], rad[:, b])
+                    self.renderer.draw_ball(frame, uv[:, b], rad[:, b])
             if pivots_m is not None and self.config.string_diameter_m > 0.0:
                 piv = np.asarray(pivots_m, dtype=np.float64).reshape(-1, 3)
                 if piv.shape[0] != n_balls or not np.all(np.isfinite(piv)):
@@ -344,251 +291,5 @@ class Camera:
                                      f"{piv.shape}")
                 mid = centres[n_sub // 2]
                 for b in range(n_balls):
-                    self._draw_string(frame, mid[b], piv[b])
-        h, w = self.height_px, self.width_px
-        start = int(rng.integers(0, self._noise.size - h * w + 1)) if self._noise_varies else 0
-        noise = self._noise[start:start + h * w].reshape(h, w)
-        # Float sum, then saturate_cast to uint8 (round half to even, clamp to [0, 255]).
-        return cv2.add(frame, noise, dtype=cv2.CV_8U)
-
-    def _image_of(self, pc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Projected centres (n, 2) px and image radii (n,) px of balls at camera coordinates pc."""
-        z = pc[:, 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inv = np.where(z > 0.0, self.focal_px / z, np.nan)
-            uv = np.empty((pc.shape[0], 2))
-            uv[:, 0] = self._axis_px[0] + pc[:, 0] * inv
-            uv[:, 1] = self._axis_px[1] + pc[:, 1] * inv
-            r = self.ball_radius_m
-            dist2 = np.einsum("ij,ij->i", pc, pc)
-            rad = inv * r * np.sqrt(dist2 / (dist2 - r * r))
-        return uv, np.where(dist2 > r * r, rad, np.nan)
-
-    def _draw_ball(self, frame: np.ndarray, uv: np.ndarray, rad: np.ndarray) -> None:
-        """Composite one ball's mean coverage over its exposure samples into ``frame`` in place.
-
-        With C = mean coverage and V = mean of coverage x ball grey over the samples, the
-        region becomes gain (B (1 - C) + V) = I_bg (1 - C) + gain V.
-        """
-        cfg = self.config
-        pad = 2.0
-        us, vs, rs = uv[:, 0], uv[:, 1], rad
-        ul, vl, rl = us.tolist(), vs.tolist(), rs.tolist()     # a few samples: Python is quicker
-        c0 = max(math.floor(min(map(float.__sub__, ul, rl)) - pad), 0)
-        c1 = min(math.ceil(max(map(float.__add__, ul, rl)) + pad), self.width_px)
-        r0 = max(math.floor(min(map(float.__sub__, vl, rl)) - pad), 0)
-        r1 = min(math.ceil(max(map(float.__add__, vl, rl)) + pad), self.height_px)
-        if c0 >= c1 or r0 >= r1:
-            return                                 # wholly outside the field
-        if self.compiled:
-            render_kernels.draw_ball_kernel(
-                frame, self._gain, self._col_centres, self._row_centres,
-                us.astype(np.float32), vs.astype(np.float32), rs.astype(np.float32),
-                r0, r1, c0, c1, self._row_footprint, np.float32(cfg.ball_shading_grey),
-                np.float32(cfg.ball_grey - cfg.ball_shading_grey * _MEAN_MU))
-            return
-        self._draw_ball_reference(frame, us, vs, rs, r0, r1, c0, c1)
-
-    def _draw_ball_reference(self, frame: np.ndarray, us: np.ndarray, vs: np.ndarray,
-                             rs: np.ndarray, r0: int, r1: int, c0: int, c1: int) -> None:
-        """The numpy form of the ball's compositing over the box [r0, r1) x [c0, c1)."""
-        cfg = self.config
-        f32 = np.float32
-        n = us.shape[0]
-        rho = rs.astype(f32)[:, None, None]
-        dx = self._col_centres[c0:c1][None, None, :] - us.astype(f32)[:, None, None]
-        dy = self._row_centres[r0:r1][None, :, None] - vs.astype(f32)[:, None, None]
-        d2 = dx * dx + dy * dy
-        d = np.sqrt(d2)
-        if self._row_footprint == 1.0:
-            cov = (rho + f32(0.5)) - d
-        else:
-            # Footprint of the (1 x 1/2) line aperture across the edge, whose normal is (dx, dy)/d.
-            with np.errstate(invalid="ignore", divide="ignore"):
-                fp = np.sqrt(dx * dx + f32(self._row_footprint ** 2) * dy * dy) / d
-            fp[~np.isfinite(fp)] = 1.0
-            cov = (rho - d) / fp + f32(0.5)
-        np.minimum(cov, f32(1.0), out=cov)
-        np.maximum(cov, f32(0.0), out=cov)
-        mu = f32(1.0) - d2 / (rho * rho)
-        np.maximum(mu, f32(0.0), out=mu)
-        np.sqrt(mu, out=mu)
-        grey = mu * f32(cfg.ball_shading_grey)
-        grey += f32(cfg.ball_grey - cfg.ball_shading_grey * _MEAN_MU)
-        grey *= cov
-        inv_n = f32(1.0 / n)
-        c_mean = cov.sum(axis=0) * inv_n
-        v_mean = grey.sum(axis=0) * inv_n
-        region = frame[r0:r1, c0:c1]
-        region *= f32(1.0) - c_mean
-        region += v_mean * self._gain[r0:r1, c0:c1]
-
-    def _draw_string(self, frame: np.ndarray, centre_m: np.ndarray, pivot_m: np.ndarray,
-                     band: bool = True) -> None:
-        """Composite one string, from the top of its ball towards its pivot, into ``frame``.
-
-        Its image is the segment from the image a of the attachment point A = centre +
-        R u (u = unit vector to the pivot) to the image q of the point Q where the string
-        comes within _STRING_MIN_DEPTH_M of the camera plane. Its width is
-        (f/sp) d_s / z_c, and 1/z_c is affine along an image line, so the width varies
-        linearly from a to q. Coverage of a pixel at distance e from the line is the
-        overlap of the pixel's 1-px box with the string's width (exact for strings along
-        rows or columns). ``band=False`` composites the whole bounding box (the reference
-        the band along the line must match bit for bit).
-        """
-        cfg = self.config
-        # plain floats: a handful of 3-vectors, where each numpy call costs more than the maths
-        cx, cy, cz = map(float, centre_m)
-        px_, py_, pz_ = map(float, pivot_m)
-        ux, uy, uz = px_ - cx, py_ - cy, pz_ - cz
-        length = math.sqrt(ux * ux + uy * uy + uz * uz)
-        if length <= self.ball_radius_m:
-            return
-        k = self.ball_radius_m / length
-        a3 = (cx + k * ux, cy + k * uy, cz + k * uz)
-        pa = self._camera_point(a3)
-        za = pa[2]
-        zp = self._camera_point((px_, py_, pz_))[2]
-        if za <= _STRING_MIN_DEPTH_M:
-            return
-        s = 1.0 if zp >= _STRING_MIN_DEPTH_M else (za - _STRING_MIN_DEPTH_M) / (za - zp)
-        q3 = (a3[0] + s * (px_ - a3[0]), a3[1] + s * (py_ - a3[1]), a3[2] + s * (pz_ - a3[2]))
-        pq = self._camera_point(q3)
-        f, (oc, orow) = self.focal_px, self._axis_px
-        ac, ar = oc + pa[0] * f / za, orow + pa[1] * f / za
-        qc, qr = oc + pq[0] * f / pq[2], orow + pq[1] * f / pq[2]
-        wa = self.focal_px * cfg.string_diameter_m / za
-        wq = self.focal_px * cfg.string_diameter_m / pq[2]
-        seg = _clip_segment(ac, ar, qc, qr, self.width_px, self.height_px)
-        if seg is None:
-            return
-        pad = 0.5 * max(wa, wq) + 2.0
-        c0 = max(int(math.floor(min(seg[0], seg[2]) - pad)), 0)
-        c1 = min(int(math.ceil(max(seg[0], seg[2]) + pad)), self.width_px)
-        r0 = max(int(math.floor(min(seg[1], seg[3]) - pad)), 0)
-        r1 = min(int(math.ceil(max(seg[1], seg[3]) + pad)), self.height_px)
-        if c0 >= c1 or r0 >= r1:
-            return
-        ex, ey = qc - ac, qr - ar
-        seg_len = math.hypot(ex, ey)
-        if seg_len < 1e-9:
-            return
-        ex, ey = ex / seg_len, ey / seg_len
-        # Only pixels within half the width + 1/2 px of the line are covered. Along the
-        # line's major axis each row (or column) of the box holds a short run of them:
-        # composite that band, not the whole box (a long diagonal string's box is most of
-        # the field). The run is wide enough for every covered pixel, so the field is the
-        # same to the bit as compositing the box.
-        run = 2 * int(math.ceil(pad / max(abs(ey), abs(ex)))) + 3
-        if band and abs(ey) >= abs(ex) and run < c1 - c0:
-            lines = np.arange(r0, r1)                 # a run of columns in each row
-            centre = ac + (self._row_centres[r0:r1].astype(np.float64) - ar) * (ex / ey)
-            starts = np.clip(np.floor(centre).astype(np.intp) - run // 2, c0, c1 - run)
-            along_rows = True
-        elif band and abs(ex) > abs(ey) and run < r1 - r0:
-            lines = np.arange(c0, c1)                 # a run of rows in each column
-            centre = ar + (self._col_centres[c0:c1].astype(np.float64) - ac) * (ey / ex)
-            starts = np.clip(np.floor(centre).astype(np.intp) - run // 2, r0, r1 - run)
-            along_rows = False
-        else:                                         # the whole box, row by row
-            lines, starts = np.arange(r0, r1), np.full(r1 - r0, c0)
-            run, along_rows = c1 - c0, True
-        self._composite_string(frame, lines, starts, run, along_rows, ac, ar, ex, ey,
-                               seg_len, wa, wq)
-
-    def _composite_string(self, frame: np.ndarray, lines: np.ndarray, starts: np.ndarray,
-                          run: int, along_rows: bool, ac: float, ar: float, ex: float,
-                          ey: float, seg_len: float, wa: float, wq: float) -> None:
-        """Composite the string's coverage into its pixels: ``run`` consecutive ones from
-        ``starts[i]`` in row ``lines[i]`` (``along_rows``) or in column ``lines[i]``. The line
-        runs from (ac, ar) along the unit (ex, ey) for ``seg_len`` px, ``wa`` px wide at its
-        start and ``wq`` at its end."""
-        if self.compiled:
-            f32 = np.float32
-            render_kernels.composite_string_kernel(
-                frame, self._gain, self._col_centres, self._row_centres, lines, starts, run,
-                along_rows, f32(ac), f32(ar), f32(ex), f32(ey), f32(seg_len), f32(wa), f32(wq),
-                f32(self.config.string_grey))
-            return
-        if along_rows:
-            rows, cols = lines[:, None], starts[:, None] + np.arange(run)
-        else:
-            rows, cols = starts[None, :] + np.arange(run)[:, None], lines[None, :]
-        self._composite_string_reference(frame, rows, cols, ac, ar, ex, ey, seg_len, wa, wq)
-
-    def _composite_string_reference(self, frame: np.ndarray, rows: Any, cols: Any, ac: float,
-                                    ar: float, ex: float, ey: float, seg_len: float,
-                                    wa: float, wq: float) -> None:
-        """The numpy form of :meth:`_composite_string`."""
-        f32 = np.float32
-        if isinstance(rows, slice):
-            px = self._col_centres[cols][None, :] - f32(ac)
-            py = self._row_centres[rows][:, None] - f32(ar)
-        else:
-            px = self._col_centres[cols] - f32(ac)
-            py = self._row_centres[rows] - f32(ar)
-        t = (px * f32(ex) + py * f32(ey)) / f32(seg_len)       # 0 at a, 1 at q
-        e = np.abs(py * f32(ex) - px * f32(ey))                # distance from the line, px
-        half = f32(0.5) * (f32(wa) + (f32(wq) - f32(wa)) * np.clip(t, 0.0, 1.0))
-        cov = np.clip(np.minimum(e + f32(0.5), half) - np.maximum(e - f32(0.5), -half), 0.0, 1.0)
-        cov *= (t >= 0.0) & (t <= 1.0)
-        region = frame[rows, cols]
-        region += cov * (f32(self.config.string_grey) * self._gain[rows, cols] - region)
-        if not isinstance(rows, slice):
-            frame[rows, cols] = region
-
-    def _make_background(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        """Static background reflectance (grey levels) and illumination gain, float32 (H, W).
-
-        Texture: white noise low-passed by a Gaussian of sigma 1.2 px, scaled to the
-        configured std. Gain: 1 - vignetting (r / r_corner)^2, r from the optical axis.
-        """
-        cfg = self.config
-        h, w = cfg.height_px, cfg.width_px
-        texture = cv2.GaussianBlur(rng.standard_normal((h, w)).astype(np.float32), (0, 0), 1.2)
-        std = float(texture.std())
-        if std > 0:
-            texture *= np.float32(cfg.background_texture_grey / std)
-        reflectance = (np.float32(cfg.background_grey) + texture).astype(np.float32)
-        cols = np.arange(w, dtype=np.float32) + 0.5 - np.float32(self._axis_px[0])
-        rows = np.arange(h, dtype=np.float32) + 0.5 - np.float32(self._axis_px[1])
-        r2 = cols[None, :] ** 2 + rows[:, None] ** 2
-        r2_corner = (0.5 * w) ** 2 + (0.5 * h) ** 2
-        gain = (np.float32(1.0) - np.float32(cfg.vignetting / r2_corner) * r2).astype(np.float32)
-        return reflectance, gain
-
-
-def _camera_rotation(yaw_rad: float, tilt_rad: tuple[float, float]) -> np.ndarray:
-    """R: columns = camera axes (x_c, y_c, z_c) in the stand frame.
-
-    R = Rz(yaw) B Rx(tilt_x) Ry(tilt_y), B = [[1, 0, 0], [0, -1, 0], [0, 0, -1]] (looking
-    straight down, image rows towards -y).
-    """
-    cy, sy = math.cos(yaw_rad), math.sin(yaw_rad)
-    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
-    base = np.diag([1.0, -1.0, -1.0])
-    ca, sa = math.cos(tilt_rad[0]), math.sin(tilt_rad[0])
-    rx = np.array([[1.0, 0.0, 0.0], [0.0, ca, -sa], [0.0, sa, ca]])
-    cb, sb = math.cos(tilt_rad[1]), math.sin(tilt_rad[1])
-    ry = np.array([[cb, 0.0, sb], [0.0, 1.0, 0.0], [-sb, 0.0, cb]])
-    return rz @ base @ rx @ ry
-
-
-def _clip_segment(x0: float, y0: float, x1: float, y1: float, width: int,
-                  height: int) -> tuple[float, float, float, float] | None:
-    """The part of segment (x0, y0)-(x1, y1) in [0, width] x [0, height] (Liang-Barsky), or None."""
-    t0, t1 = 0.0, 1.0
-    dx, dy = x1 - x0, y1 - y0
-    for p, q in ((-dx, x0), (dx, width - x0), (-dy, y0), (dy, height - y0)):
-        if p == 0.0:
-            if q < 0.0:
-                return None
-            continue
-        r = q / p
-        if p < 0.0:
-            t0 = max(t0, r)
-        else:
-            t1 = min(t1, r)
-        if t0 > t1:
-            return None
-    return x0 + t0 * dx, y0 + t0 * dy, x0 + t1 * dx, y0 + t1 * dy
+                    self.renderer.draw_string(frame, mid[b], piv[b])
+        return self.renderer.sensor_field(frame, rng)

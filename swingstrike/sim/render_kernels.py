@@ -1,8 +1,8 @@
 """The simulated camera's compositing of balls and strings in compiled code (numba).
 
-The readable versions are ``Camera._draw_ball_reference`` and
-``Camera._composite_string_reference`` (numpy on the pixels of a bounding box or of a
-band along a string). These kernels do the same float32 arithmetic, pixel by pixel, in the
+The readable versions are ``FieldRenderer.draw_ball_reference`` and
+``FieldRenderer.composite_string_reference`` (swingstrike.sim.render: numpy on the pixels
+of a bounding box or of a band along a string). These kernels do the same float32 arithmetic, pixel by pixel, in the
 same order (the sum over exposure samples too), so a field is the same to the bit:
 tests/sim/test_camera.py renders random scenes both ways and compares them. In numpy
 each ball of each field costs a dozen temporary arrays over (samples x box); here one

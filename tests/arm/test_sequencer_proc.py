@@ -18,7 +18,7 @@ import pytest
 from swingstrike.msgs import ArmSetpoint, ArmState, ExperimentCommand, MotionEstimate
 from swingstrike.planning.plan import Plan
 from swingstrike.procs import sequencer as seq_mod
-from swingstrike.procs.planner import plan_msg
+from swingstrike.planning.plan_message import plan_msg
 from swingstrike.arm.sequencing import LimitGuard
 from swingstrike.procs.sequencer import Sequencer
 
@@ -271,17 +271,33 @@ def _target_plan() -> Any:
     return plan
 
 
-def test_a_strike_is_streamed_as_planned(clock: FakeClock) -> None:
-    plan = _target_plan()
+def _streamed(clock: FakeClock, plan: Plan) -> tuple[FakeNode, Sequencer, list[tuple]]:
     t0 = 100.0 + 1.0                                  # the plan arrives 1 s in
     msg = plan_msg(plan, 0, True, 1.0, 0)
     msg.strike_time_s = plan.t_s + t0
-    node, seq, expected = _run(clock, until_s=msg.strike_time_s + 4.0, plan=msg, plan_at_s=t0,
-                               q_start=helpers.q_ready())
+    return _run(clock, until_s=msg.strike_time_s + 4.0, plan=msg, plan_at_s=t0,
+                q_start=helpers.q_ready())
+
+
+@pytest.mark.parametrize("carried", [False, True], ids=["walked", "carried"])
+def test_a_strike_is_streamed_as_planned(clock: FakeClock, carried: bool) -> None:
+    plan = _target_plan()
+    if carried:
+        plan = helpers.planner().commit(plan)          # the strike line's path in the plan
+        assert plan.path is not None
+    node, seq, expected = _streamed(clock, plan)
     assert any("executing plan" in text for _, text in node.logs), node.logs
     assert not any(level == "warning" for level, _ in node.logs), node.logs
     assert seq.logic.phase == "idle" and seq.logic.motion is None and seq.logic.guard.violations == 0
     _check_stream(node, expected, until_phase_s=math.inf)
+
+
+def test_the_carried_path_streams_the_setpoints_of_the_walked_one(clock: FakeClock) -> None:
+    plan = _target_plan()
+    walked, _, _ = _streamed(clock, plan)
+    carried, _, _ = _streamed(clock, helpers.planner().commit(plan))
+    sent = [[sp.SerializeToString() for sp in _setpoints(n)] for n in (walked, carried)]
+    assert len(sent[0]) > 500 and sent[0] == sent[1]
 
 
 @pytest.mark.parametrize("cause", ["reset", "stale"])

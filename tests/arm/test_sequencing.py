@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from swingstrike.arm.sequencing import CommittedPlan, StrikeSequencer
+from swingstrike.arm.strike_line import CarriedPath
 from swingstrike.planning.plan import Plan
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "planning"))
@@ -30,14 +31,20 @@ def _sequencer() -> tuple[StrikeSequencer, list[tuple[str, str]]]:
     return seq, logs
 
 
-def _plan(strike_in_s: float = 1.5, plan_id: int = 1, trial: int = 0) -> CommittedPlan:
-    """The planner's target strike, due ``strike_in_s`` after T0_S + 1 s (when it arrives)."""
-    plan = helpers.planner().plan(helpers.target_case(), "target", 0.0, helpers.q_ready())
+def _plan(strike_in_s: float = 1.5, plan_id: int = 1, trial: int = 0,
+          carried: bool = True) -> CommittedPlan:
+    """The planner's target strike, due ``strike_in_s`` after T0_S + 1 s (when it arrives),
+    committed: with its strike line's path (``carried``) or without (an old log's)."""
+    planner = helpers.planner()
+    plan = planner.plan(helpers.target_case(), "target", 0.0, helpers.q_ready())
     assert isinstance(plan, Plan), plan
+    path = planner.commit(plan).path if carried else None
     return CommittedPlan(trial=trial, plan_id=plan_id, q_p0=tuple(plan.q_p0),
                          q_impact=tuple(plan.q_impact), q_p1=tuple(plan.q_p1),
                          strike_time_s=T0_S + 1.0 + max(plan.t_s, strike_in_s),
-                         racket_speed_m_s=plan.racket_speed_m_s)
+                         racket_speed_m_s=plan.racket_speed_m_s,
+                         path=None if path is None else CarriedPath(
+                             tuple(path.s_m), tuple(path.q_samples.ravel())))
 
 
 def _stream(seq: StrikeSequencer, t_from_s: float, t_to_s: float, *, estimates: bool = True,
@@ -97,10 +104,11 @@ def test_the_first_arm_state_holds_there_and_returns_to_the_ready_pose() -> None
     assert stream[-1][2] == [0.0] * 6                      # holding: at rest
 
 
-def test_a_committed_plan_is_struck_at_its_time_and_the_arm_returns() -> None:
+@pytest.mark.parametrize("carried", [True, False], ids=["carried path", "walked"])
+def test_a_committed_plan_is_struck_at_its_time_and_the_arm_returns(carried: bool) -> None:
     seq, logs = _sequencer()
     _ready(seq)
-    plan = _plan()
+    plan = _plan(carried=carried)
     assert seq.plan(plan, T0_S + 1.0) == ""
     assert seq.phase == "wait" and seq.plan_id == 1
     phases = []
@@ -125,6 +133,7 @@ def test_a_committed_plan_is_struck_at_its_time_and_the_arm_returns() -> None:
     ({"q_impact": (0.0, 0.0, 0.0)}, "NaN or malformed"),
     ({"strike_time_s": math.inf}, "NaN or malformed"),
     ({"q_p1": (0.0, 0.0, 9.0, 0.0, 0.0, 0.0)}, "outside the joint limits"),
+    ({"path": CarriedPath((0.0, 0.1), (0.0,) * 12)}, "invalid input: the plan's strike path"),
 ])
 def test_a_bad_plan_is_refused_and_nothing_moves(change: dict, why: str) -> None:
     seq, _ = _sequencer()

@@ -30,16 +30,18 @@ def experiment():
 def _begin(exp: Experiment, index: int) -> Trial:
     """A trial begun as _start_trial does, without sending its reset."""
     trial = Trial(index=index, seed=5 + index, operation="target")
-    exp.trials.append(trial)
-    exp.judge = TrialJudge(trial, t_reset_s=0.0, ball_radius_m=exp.ball_radius_m)
-    exp.t_done = None
+    exp.campaign.trials.append(trial)
+    exp.campaign.judge = TrialJudge(trial, t_reset_s=0.0,
+                                    ball_radius_m=exp.campaign.ball_radius_m)
+    exp.campaign.t_done = None
     return trial
 
 
 def _run_trial(exp: Experiment, index: int, lag_s: float, success: bool,
                setpoints_late: int = 0) -> Trial:
     trial = _begin(exp, index)
-    before = exp.last_truth.setpoints_late if exp.last_truth is not None else 0
+    last = exp.campaign.last_truth
+    before = last.setpoints_late if last is not None else 0
     for late in (before, before + setpoints_late):
         exp.on_truth(SimTruth(t_ns=1, trial=index, target_standing=True, world_lag_max_s=lag_s,
                               setpoints_late=late))
@@ -48,7 +50,7 @@ def _run_trial(exp: Experiment, index: int, lag_s: float, success: bool,
 
 
 def test_a_world_that_differed_voids_a_success(experiment) -> None:
-    experiment.n_trials = 5
+    experiment.campaign.n_trials = 5
     ok = _run_trial(experiment, 1, 0.5 * SIM_BEHIND_S, True)
     late = _run_trial(experiment, 2, 3 * SIM_BEHIND_S, True)      # late, not a field late
     void = _run_trial(experiment, 3, 2 * WORLD_VOID_S, True)
@@ -61,7 +63,7 @@ def test_a_world_that_differed_voids_a_success(experiment) -> None:
     assert not miss.success and "else target missed" in miss.failure_mode
     assert not moved.success and moved.setpoints_late == 2
     assert moved.failure_mode.startswith("void: setpoint after its moment (2)")
-    s = experiment.summary()
+    s = experiment.campaign.summary()
     assert s["successes"] == 2 and s["trials"] == 5
     assert s["trials_world_late"] == 3 and s["trials_void"] == 3 and s["setpoints_late"] == 2
     assert s["world_lag_max_s"] == pytest.approx(2 * WORLD_VOID_S)
@@ -84,7 +86,7 @@ def test_a_concluded_trial_is_published_once_and_takes_no_more_truth(experiment)
     trial = _begin(experiment, 1)
     # the target knocked over with no strike: a failure the truth decides
     experiment.on_truth(SimTruth(t_ns=1, trial=1, target_standing=False))
-    assert experiment.t_done is not None and not trial.success
+    assert experiment.campaign.t_done is not None and not trial.success
     assert trial.failure_mode == "target knocked by the wrong ball"
     experiment.on_truth(SimTruth(t_ns=2, trial=1, target_standing=True, world_lag_max_s=1.0))
     experiment._finish(SUCCESS)

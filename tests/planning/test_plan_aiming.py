@@ -11,7 +11,8 @@ from swingstrike.planning.aiming import aim
 from swingstrike.planning.config import PlannerConfig
 from swingstrike.planning.geometry import StandGeometry
 from swingstrike.planning.plan import Candidate
-from swingstrike.planning.strike_time import Root, StrikeTimeConfig, target_roots
+from swingstrike.planning.strike_time import Root, StrikeTimeConfig
+from swingstrike.planning.target_roots import target_roots
 from swingstrike.refusal import Refusal, RefusalReason
 
 CFG = PlannerConfig()

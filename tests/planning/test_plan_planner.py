@@ -35,12 +35,9 @@ from swingstrike.planning.config import PlannerConfig
 from swingstrike.planning.outcome import Misses
 from swingstrike.planning.plan import Plan
 from swingstrike.planning.planner import StrikePlanner
-from swingstrike.planning.strike_time import (
-    StrikeTimeConfig,
-    distance_at,
-    plane_distance,
-    target_roots,
-)
+from swingstrike.planning.ball_roots import plane_distance
+from swingstrike.planning.strike_time import StrikeTimeConfig, distance_at
+from swingstrike.planning.target_roots import target_roots
 from swingstrike.refusal import Refusal
 
 OPS = ("target", "ball", "combo")

@@ -22,25 +22,23 @@ from planning.plan_helpers import (
 from swingstrike.estimation.model import deflection_at, position_at, state_at
 from swingstrike.tools.bench.planning import orbit_model
 from swingstrike.planning.geometry import bisector_plane
-from swingstrike.planning.strike_time import (
-    StrikeTimeConfig,
-    TauTable,
+from swingstrike.planning.ball_roots import (
     ball_ratio_residual,
     ball_residual,
     ball_roots,
     ball_sine,
     bisector_roots,
+    plane_distance,
+)
+from swingstrike.planning.combo_roots import combo_ratio_residual, combo_residual, combo_roots
+from swingstrike.planning.strike_time import (
+    StrikeTimeConfig,
+    TauTable,
     bracket_roots,
-    combo_ratio_residual,
-    combo_residual,
-    combo_roots,
     distance_at,
     equivalent_coefficients,
-    plane_distance,
-    target_ratio_residual,
-    target_residual,
-    target_roots,
 )
+from swingstrike.planning.target_roots import target_ratio_residual, target_residual, target_roots
 
 CFG = StrikeTimeConfig()
 TAU = TauTable.physical()

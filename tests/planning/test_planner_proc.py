@@ -1,4 +1,5 @@
-"""The planner process without a bus: how it reads the arm states it plans from."""
+"""The planner process without a bus: how it reads the arm states it plans from, and the
+committed plan's strike path."""
 
 from __future__ import annotations
 
@@ -10,6 +11,9 @@ import pytest
 
 from swingstrike.msgs import ArmState, MotionEstimate
 from swingstrike.procs.planner import PlannerProcess
+from swingstrike.wire import model_to_msg
+
+from planning import plan_helpers as helpers
 
 
 class Payload:
@@ -121,3 +125,26 @@ def test_a_motion_estimate_reads_the_arm_states_first(proc: Any) -> None:
     assert len(node.plans) == 1 and not node.plans[0].feasible     # no models: a refusal
     planner.close()
     assert node.ring.undeclared
+
+
+def test_only_the_committed_plan_carries_its_strike_path() -> None:
+    node = FakeNode()
+    planner = PlannerProcess(node, {"operation": "target", "clock": "data"})
+    node.ring.samples = [Sample(ArmState(q=helpers.q_ready().tolist(), dq=[0.0] * 6))]
+
+    def estimate(t_ns: int) -> MotionEstimate:
+        est = MotionEstimate(t_ns=t_ns)
+        for m in helpers.target_case():
+            model_to_msg(m, est.models.add())
+        return est
+
+    node.handlers["ss/estimator/motion"](estimate(0))
+    first = node.plans[-1]
+    assert first.feasible and not first.committed and not first.path_s_m   # a re-plan: no walk
+    node.handlers["ss/estimator/motion"](estimate(int(first.commit_time_s * 1e9) + 1))
+    done = node.plans[-1]
+    assert done.feasible and done.committed and done.plan_id == first.plan_id
+    assert planner.committed is not None and planner.committed.path is not None
+    assert list(done.path_s_m) == planner.committed.path.s_m.tolist()
+    assert list(done.path_q_rad) == planner.committed.path.q_samples.ravel().tolist()
+    assert list(done.path_q_rad[:6]) == list(done.q_p0)

@@ -299,12 +299,12 @@ def test_string_band_matches_the_whole_box_bit_for_bit() -> None:
     for _ in range(200):
         pivot = pivots[int(rng.integers(2))] + rng.normal(0.0, 0.3, 3)
         centre = pivot + np.array([*rng.uniform(-0.7, 0.7, 2), -2.2])
-        band = cam._background_f.copy()
-        box = cam._background_f.copy()
-        cam._draw_string(band, centre.copy(), pivot.copy(), band=True)
-        cam._draw_string(box, centre.copy(), pivot.copy(), band=False)
+        band = cam.renderer.background_f32.copy()
+        box = cam.renderer.background_f32.copy()
+        cam.renderer.draw_string(band, centre.copy(), pivot.copy(), band=True)
+        cam.renderer.draw_string(box, centre.copy(), pivot.copy(), band=False)
         assert np.array_equal(band, box)
-        drawn += not np.array_equal(box, cam._background_f)
+        drawn += not np.array_equal(box, cam.renderer.background_f32)
     assert drawn > 50           # the strings were in view: the comparison compared something
 
 
@@ -328,19 +328,19 @@ def test_compiled_balls_and_strings_match_numpy_to_the_bit(interlace: bool) -> N
         centres = pivots + np.array([0.0, 0.0, -2.2]) + rng.normal(0.0, 0.3, (2, 3)) * [1, 1, 0.1]
         centres = centres[None] + np.cumsum(rng.normal(0.0, 0.004, (n_sub, 2, 3)), axis=0)
         pc = compiled.camera_coordinates(centres.reshape(-1, 3))
-        uv, rad = compiled._image_of(pc)
+        uv, rad = compiled.projection.image_of(pc)
         uv, rad = uv.reshape(n_sub, 2, 2), rad.reshape(n_sub, 2)
         pivot = pivots[int(rng.integers(2))] + rng.normal(0.0, 0.3, 3)
         frames = []
         for cam in (compiled, reference):
-            frame = cam._background_f.copy()
+            frame = cam.renderer.background_f32.copy()
             for b in range(2):
-                cam._draw_ball(frame, uv[:, b], rad[:, b])
-            cam._draw_string(frame, centres[n_sub // 2, 0].copy(), pivot.copy())
-            cam._draw_string(frame, centres[n_sub // 2, 1].copy(), pivot.copy(), band=False)
+                cam.renderer.draw_ball(frame, uv[:, b], rad[:, b])
+            cam.renderer.draw_string(frame, centres[n_sub // 2, 0].copy(), pivot.copy())
+            cam.renderer.draw_string(frame, centres[n_sub // 2, 1].copy(), pivot.copy(), band=False)
             frames.append(frame)
         assert np.array_equal(frames[0], frames[1])
-        changed += not np.array_equal(frames[0], compiled._background_f)
+        changed += not np.array_equal(frames[0], compiled.renderer.background_f32)
     assert changed > 100        # balls and strings were in view: something was compared
     sample = np.stack([pivots + [0.0, 0.0, -2.2]] * 5)
     assert np.array_equal(compiled.render(sample, np.random.default_rng(1), pivots),
@@ -352,23 +352,21 @@ def test_a_deliberate_change_in_the_ball_kernel_is_seen() -> None:
     from swingstrike.sim.stand_file import camera_config
     from swingstrike.sim import render_kernels
 
-    cam = Camera(camera_config(None), seed=4)
+    ren = Camera(camera_config(None), seed=4).renderer
     uv = np.array([[175.3, 120.8], [176.1, 121.0]])
     rad = np.array([9.7, 9.7])
-    ref = cam._background_f.copy()
-    cam._draw_ball_reference(ref, uv[:, 0], uv[:, 1], rad, 100, 140, 155, 195)
-    out = cam._background_f.copy()
-    cfg = cam.config
-    render_kernels.draw_ball_kernel(
-        out, cam._gain, cam._col_centres, cam._row_centres, uv[:, 0].astype(np.float32),
-        uv[:, 1].astype(np.float32), rad.astype(np.float32), 100, 140, 155, 195,
-        cam._row_footprint, np.float32(cfg.ball_shading_grey),
-        np.float32(cfg.ball_grey - cfg.ball_shading_grey * (2.0 / 3.0)))
-    assert np.array_equal(out, ref)
-    out = cam._background_f.copy()
-    render_kernels.draw_ball_kernel(
-        out, cam._gain, cam._col_centres, cam._row_centres, uv[:, 0].astype(np.float32),
-        uv[:, 1].astype(np.float32), rad.astype(np.float32), 100, 140, 155, 195,
-        cam._row_footprint, np.float32(cfg.ball_shading_grey * (1 + 1e-6)),
-        np.float32(cfg.ball_grey - cfg.ball_shading_grey * (2.0 / 3.0)))
-    assert not np.array_equal(out, ref)
+    ref = ren.background_f32.copy()
+    ren.draw_ball_reference(ref, uv[:, 0], uv[:, 1], rad, 100, 140, 155, 195)
+    cfg = ren.config
+
+    def kernel(shading_grey: float) -> np.ndarray:
+        out = ren.background_f32.copy()
+        render_kernels.draw_ball_kernel(
+            out, ren.gain, ren.col_centres_px, ren.row_centres_px, uv[:, 0].astype(np.float32),
+            uv[:, 1].astype(np.float32), rad.astype(np.float32), 100, 140, 155, 195,
+            ren.row_footprint, np.float32(shading_grey),
+            np.float32(cfg.ball_grey - cfg.ball_shading_grey * (2.0 / 3.0)))
+        return out
+
+    assert np.array_equal(kernel(cfg.ball_shading_grey), ref)
+    assert not np.array_equal(kernel(cfg.ball_shading_grey * (1 + 1e-6)), ref)

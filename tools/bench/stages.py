@@ -50,7 +50,7 @@ def _sequencer(quick: bool) -> dict[str, Any]:
 
 
 def _budget(quick: bool) -> dict[str, Any]:
-    from swingstrike.tools.bench.realtime import bench_budget
+    from swingstrike.tools.bench.budget import bench_budget
 
     return bench_budget(quick)
 
