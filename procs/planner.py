@@ -42,7 +42,7 @@ import zenoh
 from swingstrike.arm.stand_arm import load_arm
 from swingstrike.msgs import ArmState, ExperimentCommand, MotionEstimate, StrikePlan
 from swingstrike.planning.config import PlannerConfig
-from swingstrike.planning.geometry import ImpactConfig, StandGeometry
+from swingstrike.planning.geometry import StandGeometry
 from swingstrike.planning.plan import Plan
 from swingstrike.planning.plan_message import plan_msg
 from swingstrike.planning.planner import StrikePlanner
@@ -52,7 +52,6 @@ from swingstrike.runtime.bus import decode
 from swingstrike.runtime.node import Node
 from swingstrike.runtime.params import Param, ParamSpec, field_default
 from swingstrike.runtime.process import process_main
-from swingstrike.sim.config import load_stand_config
 from swingstrike.stand import load_stand
 from swingstrike.runtime.trial import TrialGate
 from swingstrike.wire import OPERATION_CODES, OPERATION_NAMES, model_from_msg
@@ -90,12 +89,11 @@ class PlannerProcess:
     def __init__(self, node: Node, params: dict[str, Any]) -> None:
         params = PARAMS.check(params)   # (already checked by process_main; tests build it)
         self.node = node
-        # the nominal impact coefficients are still the simulator's (the honest-stand issue)
-        impacts = ImpactConfig.from_stand_config(load_stand_config(params["stand"]))
-        cfg = replace(PlannerConfig(impact=impacts), **{key: params[key] for key in CONFIG_KEYS})
+        stand = load_stand(params["stand"])
+        cfg = replace(PlannerConfig(impact=stand.impacts),
+                      **{key: params[key] for key in CONFIG_KEYS})
         self.arm = load_arm(params["stand"])
-        self.planner = StrikePlanner(cfg, self.arm,
-                                     StandGeometry.from_description(load_stand(params["stand"])))
+        self.planner = StrikePlanner(cfg, self.arm, StandGeometry.from_description(stand))
         op = params["operation"]
         self.operation = op or None
         self.gate = TrialGate()

@@ -3,8 +3,9 @@
 What is here is what a lab knows of its stand without the simulator: what it measured with
 a tape or read off a data sheet. That is the geometry (pivot height, nominal string length,
 rest positions, ball diameter, the target's size and places), the camera mounting and
-field geometry, the arm's base placement and the racket plate on its flange. Every process
-that needs one of these reads it from here (``load_stand``), and no module writes one of
+field geometry, the arm's base placement, the racket plate on its flange, and the impact
+coefficients the lab measured (``[impacts]``). Every process that needs one of these
+reads it from here (``load_stand``), and no module writes one of
 these values as a literal of its own.
 
 The simulated world's physical truth (drag, impact coefficients and their scatter, masses,
@@ -222,6 +223,37 @@ class TargetMount:
 
 
 @dataclass(frozen=True)
+class ImpactConfig:
+    """The impact coefficients the planner assumes (``[impacts]``): what the lab measured
+    of its racket and balls (the paper fitted them from the motion before and after
+    impacts, and found up to 20 % scatter between strikes).
+
+    Racket on ball: Newton restitution ``racket_restitution`` (e), Coulomb friction
+    ``racket_friction`` (mu), relative spread ``racket_scatter`` (used for the
+    expected-error spread). Ball on ball: ``ball_restitution``. ``spin_inertia_factor`` k:
+    a ball's moment of inertia about its string is k m R^2 (the only free rotation).
+    These are the lab's figures; the simulated world's own coefficients are its
+    ``[contact.*]`` tables, which only the simulator reads.
+    """
+
+    racket_restitution: float
+    racket_friction: float
+    racket_scatter: float
+    ball_restitution: float
+    spin_inertia_factor: float
+
+    def __post_init__(self) -> None:
+        checks = (0.0 <= self.racket_restitution <= 1.0, self.racket_friction >= 0.0,
+                  0.0 <= self.racket_scatter < 1.0, 0.0 <= self.ball_restitution <= 1.0,
+                  self.spin_inertia_factor > 0.0)
+        if not all(checks) or not all(math.isfinite(float(v)) for v in (
+                self.racket_restitution, self.racket_friction, self.racket_scatter,
+                self.ball_restitution, self.spin_inertia_factor)):
+            raise ValueError(f"ImpactConfig: invalid coefficients {self!r} (restitutions in "
+                             "[0, 1], friction >= 0, scatter in [0, 1), inertia factor > 0)")
+
+
+@dataclass(frozen=True)
 class StandDescription:
     """The whole stand as a lab measures it (see the module docstring).
 
@@ -237,6 +269,7 @@ class StandDescription:
     camera: CameraMount
     arm_base: ArmBase
     racket: RacketPlate
+    impacts: ImpactConfig
 
     def __post_init__(self) -> None:
         _positive(self, "pivot_height_m", "string_length_m")
@@ -267,7 +300,7 @@ class StandDescription:
 # simulated camera's sensor settings (exposure, noise: swingstrike.sim.camera.CameraConfig);
 # [arm.base] and [racket] are the description's alone, so an unknown key there is an error.
 _PARTS = {"camera": (CameraMount, False), "arm.base": (ArmBase, True),
-          "racket": (RacketPlate, True)}
+          "racket": (RacketPlate, True), "impacts": (ImpactConfig, True)}
 
 
 def _table(raw: Mapping[str, Any], dotted: str, where: str) -> Mapping[str, Any]:
@@ -327,7 +360,7 @@ def parse_stand(raw: Mapping[str, Any], where: str = "stand.toml") -> StandDescr
                  for name, (cls, strict) in _PARTS.items()}
         return StandDescription(balls=(balls[0], balls[1]), target=target,
                                 camera=parts["camera"], arm_base=parts["arm.base"],
-                                racket=parts["racket"], **world)
+                                racket=parts["racket"], impacts=parts["impacts"], **world)
     except StandError:
         raise
     except (TypeError, ValueError) as exc:

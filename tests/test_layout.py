@@ -28,13 +28,10 @@ PIPELINE_PROCS = ("grabber", "tracker", "estimator", "planner", "sequencer")
 PIPELINE_PACKAGES = ("swingstrike.vision", "swingstrike.estimation", "swingstrike.planning",
                      "swingstrike.arm", "swingstrike.grabber", "swingstrike.runtime")
 # Imports of the simulator by the pipeline that are still there, each to be removed by the
-# honest stand's work: the planner takes the stand's geometry and nominal impact
-# coefficients from the simulator's stand description. The list must shrink, never grow:
-# the test fails on a new one and on one that is gone but still listed.
-KNOWN_PIPELINE_SIM_IMPORTS = {
-    ("swingstrike.planning.geometry", "swingstrike.sim.config"),
-    ("swingstrike.procs.planner", "swingstrike.sim.config"),
-}
+# honest stand's work. The list must shrink, never grow: the test fails on a new one and on
+# one that is gone but still listed. (Empty: the pipeline knows the stand only through the
+# stand description, swingstrike.stand.)
+KNOWN_PIPELINE_SIM_IMPORTS: set[tuple[str, str]] = set()
 # The one module the simulator's camera and the vision loop share: the camera model.
 SHARED_CAMERA_MODEL = "swingstrike.camera_model"
 

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 from swingstrike.arm.strike_trajectory import StrikeTrajectoryConfig
 from swingstrike.planning.geometry import ImpactConfig
+from swingstrike.stand import packaged_stand
 from swingstrike.planning.strike_time import StrikeTimeConfig, TauTable
 
 NORMAL_MODES = ("line", "compensate")
@@ -59,7 +60,7 @@ class PlannerConfig:
         default_factory=lambda: (TauTable.physical(ball_speed_m_s=0.8, tau_max_s=0.7),
                                  TauTable.physical(ball_speed_m_s=0.6, tau_max_s=0.9)))
     trajectory: StrikeTrajectoryConfig = field(default_factory=StrikeTrajectoryConfig)
-    impact: ImpactConfig = field(default_factory=ImpactConfig)
+    impact: ImpactConfig = field(default_factory=lambda: packaged_stand().impacts)
     horizon_s: float = 8.0
     max_prediction_s: float = 8.0
     margin_s: float = 0.10

@@ -10,11 +10,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from swingstrike.stand import StandDescription, packaged_stand
+from swingstrike.stand import ImpactConfig, StandDescription, packaged_stand
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from swingstrike.arm.puma560 import Puma560
-    from swingstrike.sim.config import StandConfig
 
 Vec = NDArray[np.float64]
 Vec3 = tuple[float, float, float]
@@ -92,41 +91,6 @@ class StandGeometry:
                       for b in stand.balls)
         return cls(balls=(balls[0], balls[1]), targets_m=stand.target.positions_m,
                    target_radius_m=stand.target.radius_m)
-
-
-@dataclass(frozen=True)
-class ImpactConfig:
-    """Impact coefficients the planner assumes (nominal values of stand.toml [contact.*]).
-
-    Racket on ball: Newton restitution ``racket_restitution`` (e), Coulomb friction
-    ``racket_friction`` (mu), relative per-trial spread ``racket_scatter`` (used for the
-    expected-error spread). Ball on ball: ``ball_restitution``. ``spin_inertia_factor`` k:
-    a ball's moment of inertia about its string is k m R^2 (the only free rotation).
-    """
-
-    racket_restitution: float = 0.75
-    racket_friction: float = 0.35
-    racket_scatter: float = 0.20
-    ball_restitution: float = 0.70
-    spin_inertia_factor: float = 0.55
-
-    def __post_init__(self) -> None:
-        checks = (0.0 <= self.racket_restitution <= 1.0, self.racket_friction >= 0.0,
-                  0.0 <= self.racket_scatter < 1.0, 0.0 <= self.ball_restitution <= 1.0,
-                  self.spin_inertia_factor > 0.0)
-        if not all(checks) or not all(math.isfinite(float(v)) for v in (
-                self.racket_restitution, self.racket_friction, self.racket_scatter,
-                self.ball_restitution, self.spin_inertia_factor)):
-            raise ValueError(f"ImpactConfig: invalid coefficients {self!r}")
-
-    @classmethod
-    def from_stand_config(cls, stand: StandConfig) -> ImpactConfig:
-        """Nominal coefficients of an already loaded StandConfig."""
-        return cls(racket_restitution=stand.racket_contact.restitution,
-                   racket_friction=stand.racket_contact.friction,
-                   racket_scatter=stand.racket_contact.scatter,
-                   ball_restitution=stand.ball_contact.restitution,
-                   spin_inertia_factor=stand.balls[0].spin_inertia_factor)
 
 
 def _cross(a: Vec, b: Vec) -> Vec:

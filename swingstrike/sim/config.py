@@ -285,7 +285,7 @@ def _validate(cfg: StandConfig, where: str) -> None:
 
 
 _TOP_LEVEL = ("world", "ball1", "ball2", "contact", "target", "operations", "racket", "arm",
-              "camera")
+              "camera", "impacts")
 
 
 def parse_stand_config(raw: Mapping[str, Any], where: str = "stand.toml") -> StandConfig:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -30,6 +31,7 @@ from swingstrike.planning.geometry import (
     target_ball_speed,
 )
 from swingstrike.planning.outcome import post_impact_model
+from swingstrike.stand import packaged_stand
 
 BALL = BallGeometry((-0.25, 0.0, 0.20), 2.20, 0.0335)
 defl = st.floats(-0.4, 0.4, allow_nan=False)
@@ -107,7 +109,8 @@ def test_aim_racket_gives_the_wanted_velocity(mode: str) -> None:
     u = (0.0, 1.0)
     want = (0.0, 0.9)
     line = u if mode == "line" else None
-    out = aim_racket(v, dx, dy, BALL, want, ImpactConfig(), line_xy=line, iterations=6)
+    out = aim_racket(v, dx, dy, BALL, want, packaged_stand().impacts, line_xy=line,
+                     iterations=6)
     assert out is not None
     n, speed, after = out
     assert speed > 0.0
@@ -153,7 +156,6 @@ def test_bisector_plane() -> None:
 
 def test_stand_geometry_and_impacts_from_stand_toml() -> None:
     from swingstrike.sim.config import load_stand_config
-    from swingstrike.stand import packaged_stand
 
     stand = load_stand_config()
     geo = StandGeometry.from_description(stand.description)
@@ -164,6 +166,7 @@ def test_stand_geometry_and_impacts_from_stand_toml() -> None:
         assert got.string_length_m == packaged_stand().string_length_m
     assert geo.targets_m["target"] == stand.operation("target").target_position_m
     assert geo.targets_m["combo"] == stand.operation("combo").target_position_m
-    imp = ImpactConfig.from_stand_config(stand)
-    assert imp.racket_restitution == stand.racket_contact.restitution
-    assert imp.ball_restitution == stand.ball_contact.restitution
+    imp = stand.description.impacts            # what the planner assumes: the lab's [impacts]
+    assert isinstance(imp, ImpactConfig) and imp == packaged_stand().impacts
+    with pytest.raises(ValueError, match="restitutions in"):
+        dataclasses.replace(imp, racket_restitution=1.5)
