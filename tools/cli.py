@@ -184,6 +184,15 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     from swingstrike.tools.replay_source import Selection
 
     console, err = consoles()
+    if args.replace:
+        # --replace re-runs the processes on the whole log and compares every output
+        ignored = [flag for flag, given in (("--start", args.start != 0.0),
+                                            ("--duration", args.duration is not None),
+                                            ("--loop", args.loop)) if given]
+        if ignored:
+            return report_error(err, ValueError(
+                f"{' and '.join(ignored)} cannot go with --replace: it replays the whole log "
+                "into fresh processes and compares every output"))
     try:
         segments = find_segments(args.log)   # LOG: a log's first file or its run directory
     except LogError as exc:

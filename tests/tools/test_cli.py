@@ -32,3 +32,16 @@ def test_version(capsys) -> None:
     with pytest.raises(SystemExit) as exc:
         main(["--version"])
     assert exc.value.code == 0 and capsys.readouterr().out.strip() == f"swingstrike {__version__}"
+
+
+@pytest.mark.parametrize("args, named", [
+    (["--duration", "5"], "--duration cannot go with --replace"),
+    (["--start", "2", "--loop"], "--start and --loop cannot go with --replace"),
+])
+def test_replace_refuses_the_flags_it_would_ignore(args, named, capsys, tmp_path) -> None:
+    log = tmp_path / "run.mcap"
+    log.write_bytes(b"")
+    assert main(["replay", str(log), "--replace", "estimator", *args]) == 2
+    out = capsys.readouterr()
+    lines = (out.out + out.err).strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and named in lines[0], lines
