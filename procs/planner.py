@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from swingstrike.arm.stand_arm import load_arm
+from swingstrike.arm.stand_arm import arm_of
 from swingstrike.msgs import ArmState, ExperimentCommand, MotionEstimate, StrikePlan
 from swingstrike.planning.config import PlannerConfig
 from swingstrike.planning.geometry import StandGeometry
@@ -92,7 +92,7 @@ class PlannerProcess:
         stand = load_stand(params["stand"])
         cfg = replace(PlannerConfig(impact=stand.impacts),
                       **{key: params[key] for key in CONFIG_KEYS})
-        self.arm = load_arm(params["stand"])
+        self.arm = arm_of(stand)
         self.planner = StrikePlanner(cfg, self.arm, StandGeometry.from_description(stand))
         op = params["operation"]
         self.operation = op or None

@@ -21,7 +21,7 @@ from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
-from swingstrike.arm.stand_arm import load_arm
+from swingstrike.arm.stand_arm import arm_of
 from swingstrike.evaluation.scene import StandScene, log_message
 from swingstrike.msgs import LogLine, MotionEstimate, SimTruth
 from swingstrike.runtime import topics
@@ -48,7 +48,8 @@ class Scene:
     def __init__(self, node: Node, params: dict[str, Any]) -> None:
         params = PARAMS.check(params)   # (already checked by process_main; tests build it)
         self.node = node
-        self.scene = StandScene(load_stand_config(params["stand"]), load_arm(params["stand"]),
+        stand = load_stand_config(params["stand"])
+        self.scene = StandScene(stand, arm_of(stand.description),
                                 horizon_s=params["horizon_s"],
                                 trajectory_period_s=1.0 / params["trajectory_rate_hz"],
                                 redraw_m=params["redraw_m"])

@@ -31,7 +31,7 @@ import zenoh
 
 from swingstrike.arm.driver import SimArmDriver
 from swingstrike.arm.kernels import warm_up as warm_up_servo
-from swingstrike.arm.stand_arm import load_arm
+from swingstrike.arm.stand_arm import arm_of
 from swingstrike.msgs import ArmSetpoint, ArmState, ExperimentCommand, Frame, SimTruth
 from swingstrike.runtime import topics
 from swingstrike.runtime.node import Node
@@ -41,7 +41,6 @@ from swingstrike.sim.camera import Camera
 from swingstrike.sim.clock import LOOKAHEAD_S
 from swingstrike.sim.config import StandConfig, load_stand_config
 from swingstrike.sim.stand import Cable, Publisher, SimulatedStand, StandSettings
-# camera_config is also imported from here by tests and benches that build the stand's camera
 from swingstrike.sim.stand_file import camera_config
 
 PARAMS = ParamSpec(
@@ -97,7 +96,7 @@ class SimStand:
             Cable.TRUTH: node.publisher(topics.TRUTH, SimTruth)}
         node.subscribe(topics.COMMAND, ExperimentCommand, self.on_command)
         # The simulated arm and its controller: the arm driver of this stand.
-        driver = SimArmDriver.at_ready(load_arm(stand_path), t0_s=now)
+        driver = SimArmDriver.at_ready(arm_of(config.description), t0_s=now)
         warm_up_servo()   # the compiled servo step, loaded now rather than at the first strike
         publishers[Cable.ARM_STATE] = node.publisher(topics.ARM_STATE, ArmState,
                                                      priority=zenoh.Priority.REAL_TIME,

@@ -36,7 +36,7 @@ class StandError(ValueError):
     """stand.toml is missing, unreadable or has an invalid entry; the message says which."""
 
 
-def _floats(value: Any, n: int, name: str) -> tuple[float, ...]:
+def finite_floats(value: Any, n: int, name: str) -> tuple[float, ...]:
     """``value`` as a tuple of ``n`` finite floats (TOML gives lists); ValueError if not."""
     try:
         out = tuple(float(v) for v in value)
@@ -75,7 +75,7 @@ class CameraMount:
     field_rate_hz: float
 
     def __post_init__(self) -> None:
-        c = _floats(self.optical_centre_m, 3, "CameraMount.optical_centre_m")
+        c = finite_floats(self.optical_centre_m, 3, "CameraMount.optical_centre_m")
         object.__setattr__(self, "optical_centre_m", (c[0], c[1], c[2]))
         for name in ("width_px", "height_px"):
             v = getattr(self, name)
@@ -115,7 +115,8 @@ class ArmBase:
     mount_to_shoulder_m: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "position_m", _floats(self.position_m, 3, "ArmBase.position_m"))
+        object.__setattr__(self, "position_m",
+                           finite_floats(self.position_m, 3, "ArmBase.position_m"))
         object.__setattr__(self, "yaw_rad", float(self.yaw_rad))
         object.__setattr__(self, "mount_to_shoulder_m", float(self.mount_to_shoulder_m))
         if not math.isfinite(self.yaw_rad):
@@ -160,7 +161,8 @@ class RacketPlate:
         object.__setattr__(self, "tool_offset_m", float(self.tool_offset_m))
         object.__setattr__(self, "normal_tilt_rad", float(self.normal_tilt_rad))
         object.__setattr__(self, "plate_half_size_m",
-                           _floats(self.plate_half_size_m, 2, "RacketPlate.plate_half_size_m"))
+                           finite_floats(self.plate_half_size_m, 2,
+                                         "RacketPlate.plate_half_size_m"))
         object.__setattr__(self, "plate_half_thickness_m", float(self.plate_half_thickness_m))
         if not (math.isfinite(self.tool_offset_m) and self.tool_offset_m >= 0.0):
             raise ValueError("RacketPlate.tool_offset_m must be finite and >= 0")
@@ -189,7 +191,7 @@ class BallMount:
     diameter_m: float
 
     def __post_init__(self) -> None:
-        r = _floats(self.rest_position_m, 3, "BallMount.rest_position_m")
+        r = finite_floats(self.rest_position_m, 3, "BallMount.rest_position_m")
         object.__setattr__(self, "rest_position_m", (r[0], r[1], r[2]))
         _positive(self, "diameter_m")
 
@@ -214,7 +216,7 @@ class TargetMount:
         _positive(self, "radius_m", "height_m")
         clean: dict[str, Vec3] = {}
         for name, p in dict(self.positions_m).items():
-            v = _floats(p, 3, f"TargetMount.positions_m[{name!r}]")
+            v = finite_floats(p, 3, f"TargetMount.positions_m[{name!r}]")
             if not self.base_z_m <= v[2] <= self.base_z_m + self.height_m:
                 raise ValueError(f"the target's position in operation {name!r}: z must lie on "
                                  f"its axis [{self.base_z_m}, {self.base_z_m + self.height_m}]")

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
-from swingstrike.stand import ArmBase, RacketPlate, packaged_stand
+from swingstrike.stand import ArmBase, RacketPlate, finite_floats, packaged_stand
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from swingstrike.arm.puma560 import FloatArray
@@ -22,17 +22,6 @@ N_JOINTS = 6
 _D = math.pi / 180.0
 
 _T = TypeVar("_T")
-
-
-def _floats(value: Any, n: int, name: str) -> tuple[float, ...]:
-    """``value`` as a tuple of ``n`` finite floats (TOML gives lists); ValueError if not."""
-    try:
-        out = tuple(float(v) for v in value)
-    except TypeError:
-        raise ValueError(f"{name}: expected {n} numbers, got {value!r}") from None
-    if len(out) != n or not all(math.isfinite(v) for v in out):
-        raise ValueError(f"{name}: expected {n} finite numbers, got {value!r}")
-    return out
 
 
 def _sub(cls: type[_T], value: Any, default: _T | None = None) -> _T:
@@ -91,7 +80,7 @@ class JointLimits:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            object.__setattr__(self, f.name, _floats(getattr(self, f.name), N_JOINTS,
+            object.__setattr__(self, f.name, finite_floats(getattr(self, f.name), N_JOINTS,
                                                      f"JointLimits.{f.name}"))
         for j in range(N_JOINTS):
             if not self.q_min_rad[j] < self.q_max_rad[j]:

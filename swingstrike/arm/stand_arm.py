@@ -8,14 +8,18 @@ import numpy as np
 
 from swingstrike.arm.puma560 import Puma560
 from swingstrike.arm.puma560_config import Puma560Config
-from swingstrike.stand import load_stand
+from swingstrike.stand import StandDescription, load_stand
+
+
+def arm_of(stand: StandDescription) -> Puma560:
+    """The PUMA-560 placed and tooled as an already loaded stand description says."""
+    return Puma560(Puma560Config(base=stand.arm_base, racket=stand.racket))
 
 
 def load_arm(stand_path: str | Path | None = None) -> Puma560:
     """The PUMA-560 with the [arm.base] and [racket] of a stand.toml (default: the packaged
     stand); swingstrike.stand.StandError says what is wrong with the file."""
-    stand = load_stand(stand_path)
-    return Puma560(Puma560Config(base=stand.arm_base, racket=stand.racket))
+    return arm_of(load_stand(stand_path))
 
 
 # The ready pose: where the racket waits between strikes, clear of both balls' swings

@@ -17,7 +17,7 @@ import pytest
 from swingstrike.logs.frames import iter_restored
 from swingstrike.logs.merged import scan_log
 from swingstrike.msgs import BallObservations, Frame, MotionEstimate, SimTruth
-from swingstrike.procs.sim_stand import camera_config
+from swingstrike.sim.stand_file import camera_config
 from swingstrike.sim.camera import Camera
 from swingstrike.sim.config import load_stand_config
 from swingstrike.sim.trial import draw_trial

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from swingstrike.msgs import Frame, Heartbeat, SimTruth
-from swingstrike.procs.sim_stand import camera_config
+from swingstrike.sim.stand_file import camera_config
 
 from conftest import REPO, client, launch_file, read_log
 

@@ -24,17 +24,16 @@ BUDGET_PERCENT = {"total": 50.0, "sim_stand": 15.0, "recorder": 8.0, "other": 5.
 RATES_HZ = (25.0, 100.0, 250.0, 500.0, 1000.0)
 #: Processes the budget does not bind while they burst (the planner while it plans).
 BURSTY = ("planner",)
-WORLD_LATE_MS = 5.0
 
 
 def _camera_exposure_s() -> float:
-    from swingstrike.procs.sim_stand import camera_config
+    from swingstrike.sim.stand_file import camera_config
 
     return camera_config(None).exposure_s
 
 
 def _field_bytes() -> int:
-    from swingstrike.procs.sim_stand import camera_config
+    from swingstrike.sim.stand_file import camera_config
 
     c = camera_config(None)
     return int(c.width_px * c.height_px)
