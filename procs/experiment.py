@@ -13,7 +13,8 @@ params: operation ("target" | "ball" | "combo"), trials (10), seed (1), trial_ti
 (15), verdict_after_strike_s (4: a strike that has not succeeded by then has failed),
 settle_s (1.5), hang_delay_s (0.1: the command's start_ns, when the stand hangs the
 balls, is this long after it is sent; the timeline counts from then), start_delay_s (3),
-summary (path of the JSON summary, optional); declared with their ranges in ``PARAMS``
+summary (path of the JSON summary, optional), stand (the simulated world's stand TOML:
+the run's, default the packaged one); declared with their ranges in ``PARAMS``
 (docs/params.md).
 """
 
@@ -52,6 +53,8 @@ PARAMS = ParamSpec(
     Param("start_delay_s", float, 3.0, "the first trial starts this long after the start, s",
           ge=0.0, le=3600.0),
     Param("summary", str, None, "write the JSON summary here (unset: none)"),
+    Param("stand", str, None, "stand TOML of the simulated world it judges (unset: the "
+          "packaged one)"),
 )
 
 M = TypeVar("M")
@@ -70,7 +73,7 @@ class Experiment:
             hang_delay_s=params["hang_delay_s"],
             verdict_after_strike_s=params["verdict_after_strike_s"],
             # evaluation may read the simulated world's description (the ball's true radius)
-            ball_radius_m=load_stand_config(None).balls[0].radius_m,
+            ball_radius_m=load_stand_config(params["stand"]).balls[0].radius_m,
             start_after_s=time.monotonic() + params["start_delay_s"])
         self.cmd_pub = node.publisher(topics.COMMAND, ExperimentCommand)
         self.out_pub = node.publisher(topics.OUTCOME, ExperimentOutcome)
