@@ -10,7 +10,7 @@ channels are swingstrike.logs.writer's; what is written for each sample (validat
 fields' pixels once, ``images``) is swingstrike.logs.samples'. Reading the logs back is the
 rest of swingstrike.logs (docs/logs.md).
 
-params: flush_period_s (0.5), chunk_bytes (4 MiB), compression ("zstd" | "lz4" | "none"),
+params: flush_period_s (0.5), chunk_bytes (1 MiB), compression ("zstd" | "lz4" | "none"),
 zstd_level (1: as small as level 3 on camera fields, at a seventh of its CPU), images
 ("raw" | "compressed" | "none"), jpeg_quality (90), exclude (list of key prefixes not to
 record).
@@ -26,7 +26,7 @@ from typing import Any
 import zenoh
 
 from swingstrike.logs.samples import IMAGE_MODES, SampleRecorder
-from swingstrike.logs.writer import COMPRESSION, DEFAULT_ZSTD_LEVEL, Recorder
+from swingstrike.logs.writer import COMPRESSION, DEFAULT_CHUNK_BYTES, DEFAULT_ZSTD_LEVEL, Recorder
 from swingstrike.runtime.params import Param, ParamSpec
 from swingstrike.runtime import topics
 from swingstrike.runtime.node import Node
@@ -37,17 +37,27 @@ _TIME = struct.Struct("<q")   # the data time in a sample's attachment (swingstr
 EVALUATION = True   # reads the simulator's truth: evaluation, not pipeline
 
 
-def sample_handler(samples: SampleRecorder) -> Callable[[zenoh.Sample, int], None]:
-    """The raw zenoh subscription handler: the sample's key, encoding, payload and data time."""
-    unpack = _TIME.unpack
-    size = _TIME.size
+def detach_sample(sample: zenoh.Sample) -> tuple[str, str, bytes, int | None]:
+    """On receipt (zenoh's thread): the sample's key, encoding, payload (a copy) and data
+    time from its attachment (None without one). The copy releases zenoh's buffer at once,
+    so frames waiting in the recorder's queue never hold a publisher's shared-memory pool
+    (which would make the camera drop fields while the recorder catches up)."""
+    att = sample.attachment
+    raw = att.to_bytes() if att is not None else b""
+    data_ns = _TIME.unpack(raw)[0] if len(raw) == _TIME.size else None
+    return str(sample.key_expr), str(sample.encoding), sample.payload.to_bytes(), data_ns
 
-    def on_sample(sample: zenoh.Sample, received_ns: int) -> None:
-        att = sample.attachment
-        raw = att.to_bytes() if att is not None else b""
-        data_ns = unpack(raw)[0] if len(raw) == size else received_ns
-        samples.record(str(sample.key_expr), str(sample.encoding), sample.payload.to_bytes(),
-                       received_ns, data_ns)
+
+def sample_handler(samples: SampleRecorder
+                   ) -> Callable[[tuple[str, str, bytes, int | None], int], None]:
+    """The handler of a detached sample (:func:`detach_sample`): it is written, its
+    log_time the receive time, its publish_time the data time (the receive time without
+    one)."""
+
+    def on_sample(detached: tuple[str, str, bytes, int | None], received_ns: int) -> None:
+        key, encoding, payload, data_ns = detached
+        samples.record(key, encoding, payload, received_ns,
+                       received_ns if data_ns is None else data_ns)
 
     return on_sample
 
@@ -57,7 +67,7 @@ PARAMS = ParamSpec(
     "recorder",
     Param("flush_period_s", float, 0.5, "flush the MCAP this often (a crash loses at most "
           "this much), s", gt=0.0, le=60.0),
-    Param("chunk_bytes", int, 4 << 20, "MCAP chunk size, bytes", ge=1024, le=1 << 30),
+    Param("chunk_bytes", int, DEFAULT_CHUNK_BYTES, "MCAP chunk size, bytes", ge=1024, le=1 << 30),
     Param("compression", str, "zstd", "chunk compression", choices=tuple(COMPRESSION)),
     Param("zstd_level", int, DEFAULT_ZSTD_LEVEL, "zstd level (1: as small as 3 on camera "
           "fields at a seventh of its CPU)", ge=1, le=22),
@@ -73,7 +83,7 @@ def setup(node: Node, params: dict[str, Any]) -> Recorder:
     if not flush_period_s > 0:
         raise ValueError(f"flush_period_s must be positive, got {flush_period_s}")
     rec = Recorder.for_run(node.run_dir, node.run_id,
-                           chunk_bytes=int(params.get("chunk_bytes", 4 << 20)),
+                           chunk_bytes=int(params.get("chunk_bytes", DEFAULT_CHUNK_BYTES)),
                            compression=str(params.get("compression", "zstd")),
                            zstd_level=int(params.get("zstd_level", DEFAULT_ZSTD_LEVEL)),
                            metadata={"clock": "monotonic_ns",
@@ -85,7 +95,7 @@ def setup(node: Node, params: dict[str, Any]) -> Recorder:
     # every sample is stamped on receipt; they are written in batches when the loop next
     # wakes (at most IDLE_WAKE_S later), not one main-loop wake per sample
     node.subscribe(topics.ALL, object, sample_handler(samples), raw=True,  # type: ignore[arg-type]
-                   maxlen=100_000, wake=False)
+                   maxlen=100_000, wake=False, detach=detach_sample)
     node.every(flush_period_s, rec.flush)     # and fsync: a SIGKILL loses at most this much
     node.log("info", f"recording to {path}"
              + (f" (segment {rec.segment}: the run's earlier segments are kept)"

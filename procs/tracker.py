@@ -52,8 +52,9 @@ PARAMS = ParamSpec(
     Param("annotations", bool, True, "publish what it read as foxglove.ImageAnnotations"),
     Param("tracker", dict, {}, "TrackerConfig overrides (swingstrike/vision/config.py)",
           check=dataclass_table(TrackerConfig)),
-    Param("frames", str, "latest", "\"latest\": skip to the newest field (live); \"all\": "
-          "every field in order (deterministic reprocessing)", choices=("latest", "all")),
+    Param("frames", str, "latest", "\"latest\": the two newest fields waiting, older ones "
+          "dropped (live); \"all\": every field in order (deterministic reprocessing)",
+          choices=("latest", "all")),
     Param("stand", str, None, "stand TOML, for its camera mount (unset: the packaged one)"),
 )
 
@@ -80,7 +81,8 @@ class TrackerProcess:
         # has arrived applies before a field that arrived with it
         node.subscribe(topics.COMMAND, ExperimentCommand, self.on_command)
         node.subscribe(topics.FRAMES.format(camera=self.camera), Frame, self.on_frame,
-                       keep=params["frames"], time_of=lambda f: f.header.exposure_ns)
+                       keep=params["frames"], depth=topics.FIELDS_KEPT,
+                       time_of=lambda f: f.header.exposure_ns)
         if params["use_estimator"]:
             node.subscribe(topics.MOTION, MotionEstimate, self.on_motion, keep="latest")
         node.every(BACKGROUND_QUERY_PERIOD_S, self._query_background)

@@ -60,9 +60,13 @@ class EstimatorConfig:
     swap_ratio: an observation is another ball's when it is outside its own gate, inside
       the other ball's gate, and swap_ratio times closer to the other ball's prediction.
     max_deflection_m: pseudo-measurements farther from rest are rejected as out of range.
-    nonlinear_min_interval_s: the nonlinear model is re-fitted at most this often (every
-      measurement still enters the linear fit and the data window); at high field rates
-      this keeps the refit cost (~1 ms) below the field period. 0 refits every time.
+    nonlinear_min_interval_s: the nonlinear model is re-fitted, and published, at most this
+      often (s of exposure time). Every measurement still enters the linear fit at once,
+      and the nonlinear track at its next refit, all those since the last one together in
+      one solve (NonlinearTrack.add_many). At high field rates this keeps the estimator's
+      cost per field far below the field period, and the motion estimates it publishes
+      (which the planner, tracker, scene and recorder all receive) at most 1 / this per
+      second. 0 refits every time.
     """
 
     model_kind: str = "auto"
@@ -217,9 +221,9 @@ class Estimator:
             return None
         if fit.segment != b.segment:        # STRIKE: a new motion
             b.new_segment(cfg)
-        b.model = self._publish(b, t_s)
+        prev, b.model = b.model, self._publish(b, t_s)
         self._count(outcome)
-        return b.model
+        return b.model if b.model is not prev else None
 
     def _swapped(self, b: _Ball, t_s: float, dx: float, dy: float,
                  pixel: tuple[float, float] | None, gate: tuple[float, float] | None) -> bool:
@@ -253,11 +257,11 @@ class Estimator:
         if not b.nonlinear:
             return lin.model(b.index, b.cal.rest_x_m, b.cal.rest_y_m)
         prev = b.model
+        if (prev is not None and prev.kind == "nonlinear"
+                and t_s - b.last_nonlinear_s < cfg.nonlinear_min_interval_s):
+            return prev                       # still the current model: refit later
         try:
             refined = self._refine(b, t_s)
-            if (prev is not None and prev.kind == "nonlinear"
-                    and t_s - b.last_nonlinear_s < cfg.nonlinear_min_interval_s):
-                return prev                   # still the current model: publish later
             b.last_nonlinear_s = t_s
             return self._nonlinear(b, refined)
         except (NotPhysical, np.linalg.LinAlgError, FloatingPointError, ValueError):
@@ -266,19 +270,23 @@ class Estimator:
             return lin.model(b.index, b.cal.rest_x_m, b.cal.rest_y_m)
 
     def _refine(self, b: _Ball, t_s: float) -> NonlinearTrack:
-        """The ball's nonlinear track with the newest accepted measurement in it.
+        """The ball's nonlinear track with every accepted measurement up to the newest in it.
 
         Started (a full Gauss-Newton fit of the recent window, warm-started from the
-        previous nonlinear model or the linear fit) when there is none, then refined in
-        O(1) per measurement (:class:`NonlinearTrack`).
+        previous nonlinear model or the linear fit) when there is none, then refined with
+        the measurements accepted since its last refit, in one solve
+        (:meth:`NonlinearTrack.add_many`; one measurement at the paper's field rate).
         """
         ncfg = self.config.nonlinear
         track = b.track
-        t_m, dx, dy = b.fit.recent[-1]
-        if track is not None and t_m > track.head_s:
-            track.add(t_m, dx, dy)
-            return track
-        if track is not None and t_m == track.head_s:
+        if track is not None and b.fit.recent[-1][0] >= track.head_s:
+            new: list[tuple[float, float, float]] = []
+            for m in reversed(b.fit.recent):      # the accepted ones since the last refit
+                if m[0] <= track.head_s:
+                    break
+                new.append(m)
+            if new:
+                track.add_many(new[::-1])
             return track
         data = [m for m in b.fit.recent if t_s - m[0] <= ncfg.window_s][-ncfg.max_points:]
         arr = np.asarray(data, dtype=float)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from math import sqrt
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -294,29 +295,87 @@ class NonlinearTrack:
 
     def add(self, t_s: float, dx_m: float, dy_m: float) -> NonlinearFitResult:
         """Add the measurement (t_s > head_s) and return the refined fit at epoch t_s."""
+        return self.add_many([(t_s, dx_m, dy_m)])
+
+    def add_many(self, measurements: Sequence[tuple[float, float, float]]
+                 ) -> NonlinearFitResult:
+        """Add measurements (t_s, dx_m, dy_m), times increasing and after head_s, and return
+        the refined fit at the newest one's epoch.
+
+        The nominal trajectory advances through each new time in turn: each new measurement
+        gets its residual. Its sensitivity to the state at the old head (the first two rows
+        of Phi_i = d s(t_i) / d s(old head)) comes from the perturbed trajectories:
+
+        - one measurement, or a batch longer than step_s: they advance through each time
+          too (exactly :meth:`add`'s linearisation, measurement by measurement);
+        - a shorter batch (a high field rate: 10 measurements in 20 ms at 500 fields/s):
+          the nominal and perturbed trajectories advance once, to the batch's end, giving
+          Phi_T, and Phi_i = I + (t_i - t_h) / (T - t_h) (Phi_T - I) between (Phi = e^(A t)
+          is linear in t to (omega t)^2 / 8: 2e-4 over 20 ms). The sensitivities only
+          weight the measurements in the Gauss-Newton step, the residuals are exact: the
+          estimate moves by a fraction of a micrometre, for one RK4 step per measurement
+          instead of five.
+
+        The window is then carried to the new head with one Phi^-1 and solved once, where
+        k calls of :meth:`add` would solve k times (and may renew the nominal in between):
+        what a high field rate needs (EstimatorConfig's nonlinear_min_interval_s).
+        """
         cfg = self.config
-        if not t_s > self.head_s:
-            raise ValueError(f"NonlinearTrack.add: t_s {t_s} is not after {self.head_s}")
+        if not measurements:
+            return self._result
         d = cfg.fd_step
         s0 = self._nominal
-        starts = [s0] + [tuple(s0[k] + (d if k == i else 0.0) for k in range(4))
+        states = [s0] + [tuple(s0[k] + (d if k == i else 0.0) for k in range(4))
                          for i in range(4)]
-        ends = self._advance(starts, t_s - self.head_s)   # type: ignore[arg-type]
-        nom = ends[0]
-        phi = (np.array(ends[1:]) - nom).T * (1.0 / d)   # phi[:, k] = d s(t) / d s_k(t_h)
-        J = self._J @ np.linalg.inv(phi)
-        # the window: within window_s of t_s, at most max_points with the new one
+        head0 = head = self.head_s
+        for t_s, _dx, _dy in measurements:
+            if not t_s > head:
+                raise ValueError(f"NonlinearTrack.add: t_s {t_s} is not after {head}")
+            head = t_s
+        head = head0
+        rows: list[np.ndarray] = []
+        resid: list[tuple[float, float]] = []
+        span = measurements[-1][0] - head0
+        if len(measurements) > 1 and span <= cfg.step_s:
+            ends = self._advance(states, span)               # type: ignore[arg-type]
+            phi = (np.array(ends[1:]) - ends[0]).T * (1.0 / d)
+            nom = s0
+            for t_s, dx_m, dy_m in measurements:
+                nom = self._advance([nom], t_s - head)[0]
+                resid.append((nom[0] - dx_m, nom[1] - dy_m))
+                head = t_s
+            states = [nom]
+            w = (np.array([m[0] for m in measurements]) - head0) * (1.0 / span)
+            top = _STATE_ROWS[0]
+            rows = list(top + w[:, None, None] * (phi[:2] - top))   # Phi_i's first two rows
+        else:
+            phi = np.eye(4)
+            for t_s, dx_m, dy_m in measurements:
+                states = self._advance(states, t_s - head)   # type: ignore[arg-type]
+                nom = states[0]
+                phi = (np.array(states[1:]) - nom).T * (1.0 / d)  # d s(t_i) / d s(old head)
+                rows.append(phi[:2])
+                resid.append((nom[0] - dx_m, nom[1] - dy_m))
+                head = t_s
+        inv_phi = np.linalg.inv(phi)
+        # the newest position is part of the state: its row is exactly [I 0]
+        parts = [self._J @ inv_phi]
+        if len(rows) > 1:
+            parts.append(np.array(rows[:-1]) @ inv_phi)
+        J = np.concatenate(parts + [_STATE_ROWS])
+        r = np.concatenate([self._r, resid])
+        # the window: within window_s of the newest time, at most max_points
         t = self._t
-        keep = max(0, len(t) + 1 - cfg.max_points)
-        while keep < len(t) and t_s - t[keep] > cfg.window_s:
+        t.extend(m[0] for m in measurements)
+        self._m.extend((m[1], m[2]) for m in measurements)
+        keep = max(0, len(t) - cfg.max_points)
+        while keep < len(t) - 1 and head - t[keep] > cfg.window_s:
             keep += 1
-        self._J = np.concatenate([J[keep:], _STATE_ROWS])
-        self._r = np.concatenate([self._r[keep:], [[nom[0] - dx_m, nom[1] - dy_m]]])
         del t[:keep], self._m[:keep]
-        t.append(t_s)
-        self._m.append((dx_m, dy_m))
-        self.head_s = t_s
-        self._nominal = nom
+        self._J = J[keep:]
+        self._r = r[keep:]
+        self.head_s = head
+        self._nominal = states[0]
         self._solve()
         return self._result
 

@@ -24,6 +24,7 @@ import cv2
 import numpy as np
 
 from swingstrike.msgs import Frame
+from swingstrike.runtime.topics import FIELDS_KEPT
 
 Deliver = Callable[[np.ndarray, int], None]
 Report = Callable[[str, str], None]   # (level, text)
@@ -85,7 +86,7 @@ class SimCableSource:
         self._seq: int | None = None
 
     def start(self) -> None:
-        self._subscribe(self.key, Frame, self.on_field, keep="latest")
+        self._subscribe(self.key, Frame, self.on_field, keep="latest", depth=FIELDS_KEPT)
 
     def close(self) -> None:
         pass

@@ -58,10 +58,12 @@ class _Inbox(Generic[M]):
     key: str
     cls: type[M]
     handler: Callable[[M], Any]
-    keep: str                       # "latest" (keep newest, count drops) or "all"
+    keep: str                       # "latest" (keep the newest ``depth``, count drops) or "all"
     time_of: Callable[[M], int] | None
     raw: bool
     maxlen: int = 4096
+    detach: Callable[[zenoh.Sample], Any] | None = None
+    depth: int = 1                  # keep="latest": how many of the newest are kept
     queue: deque = field(default_factory=deque)
     lock: threading.Lock = field(default_factory=threading.Lock)
     dropped: int = 0
@@ -69,12 +71,12 @@ class _Inbox(Generic[M]):
     rejected: int = 0
 
     def push(self, sample: zenoh.Sample) -> None:
-        item = (time.monotonic_ns(), sample)
+        item = (time.monotonic_ns(), sample if self.detach is None else self.detach(sample))
         with self.lock:
             self.received += 1
             if self.keep == "latest":
-                if self.queue:
-                    self.queue.clear()
+                if len(self.queue) >= self.depth:
+                    self.queue.popleft()
                     self.dropped += 1
             elif len(self.queue) >= self.maxlen:
                 self.queue.popleft()
@@ -170,25 +172,36 @@ class Node:
 
     def subscribe(self, key: str, cls: type[M], handler: Callable[[M], Any], *,
                   keep: str = "all", time_of: Callable[[M], int] | None = None,
-                  raw: bool = False, maxlen: int = 4096, wake: bool = True) -> None:
+                  raw: bool = False, maxlen: int = 4096, wake: bool = True,
+                  detach: Callable[[zenoh.Sample], Any] | None = None, depth: int = 1) -> None:
         """Deliver messages on ``key`` to ``handler`` in the main loop.
 
-        keep="latest" keeps only the newest unprocessed message and counts the others as
-        dropped (frames); keep="all" queues up to ``maxlen``. ``time_of(msg)`` gives the
+        keep="latest" keeps only the newest ``depth`` unprocessed messages (1: the newest
+        alone) and counts the older ones as dropped (frames: with depth 2 a field is dropped
+        only when two newer ones are waiting, so a hiccup of less than a field period in the
+        loop costs no field); keep="all" queues up to ``maxlen``. ``time_of(msg)`` gives the
         data time in ns, for the latency percentiles. ``raw`` hands the handler the zenoh
         sample and its receive time, ``handler(sample, received_ns)`` (the recorder),
         instead of a decoded message. ``wake=False`` queues samples (stamped on receipt
         as ever) without waking the main loop, which then handles them in batches when it
         next wakes, at the latest ``IDLE_WAKE_S`` later: for a stream where a batch delay
         costs nothing and a wake per sample costs CPU (the recorder's hundreds a second).
+        ``detach(sample)`` (raw only) runs on receipt, in zenoh's thread, and what it returns
+        is queued and handed to the handler instead of the sample: a copy of what the
+        handler needs, so that a queued sample does not hold zenoh's buffer (a shared-memory
+        publisher's pool) while it waits (the recorder, which queues every frame).
         """
+        if not (isinstance(depth, int) and depth >= 1):
+            raise ValueError(f"depth must be an integer >= 1, got {depth!r}")
+        if detach is not None and not raw:
+            raise ValueError("detach applies to raw subscriptions only")
         if topics.is_evaluation_only(key) and not self.evaluation:
             raise EvaluationOnly(f"{self.name}: {key} carries the simulator's ground truth; "
                                  "only evaluation may subscribe to it")
         if keep not in ("latest", "all"):
             raise ValueError(f"keep must be 'latest' or 'all', got {keep!r}")
         inbox: _Inbox = _Inbox(key=key, cls=cls, handler=handler, keep=keep, time_of=time_of,
-                               raw=raw, maxlen=maxlen)
+                               raw=raw, maxlen=maxlen, detach=detach, depth=depth)
         self._inboxes.append(inbox)
 
         if wake:

@@ -41,3 +41,9 @@ def is_evaluation_only(key: str) -> bool:
     return key in EVALUATION_ONLY or key == f"{PREFIX}/sim/*"
 
 BACKGROUND = f"{PREFIX}/camera/{{camera}}/background"  # queryable: swingstrike.Frame
+
+#: The depth of a live camera stream's keep="latest" inbox (Node.subscribe's ``depth``): the
+#: grabber's camera cable and the tracker's frames keep their two newest fields, so a field
+#: is dropped only when two newer ones wait. A hiccup of the loop shorter than one field
+#: period (2 ms at 500 fields/s) then costs no field, at most one field period of latency.
+FIELDS_KEPT = 2

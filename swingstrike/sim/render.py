@@ -92,6 +92,14 @@ class FieldRenderer:
         cfg = self.config
         pad = 2.0
         us, vs, rs = uv[:, 0], uv[:, 1], rad
+        if self.compiled:            # the box and the compositing in one call
+            render_kernels.draw_ball_box_kernel(
+                frame, self.gain, self.col_centres_px, self.row_centres_px,
+                np.ascontiguousarray(us, dtype=np.float64), np.ascontiguousarray(vs, dtype=np.float64),
+                np.ascontiguousarray(rs, dtype=np.float64), self.width_px, self.height_px, pad,
+                self.row_footprint, np.float32(cfg.ball_shading_grey),
+                np.float32(cfg.ball_grey - cfg.ball_shading_grey * _MEAN_MU))
+            return
         ul, vl, rl = us.tolist(), vs.tolist(), rs.tolist()     # a few samples: Python is quicker
         c0 = max(math.floor(min(map(float.__sub__, ul, rl)) - pad), 0)
         c1 = min(math.ceil(max(map(float.__add__, ul, rl)) + pad), self.width_px)
@@ -99,13 +107,6 @@ class FieldRenderer:
         r1 = min(math.ceil(max(map(float.__add__, vl, rl)) + pad), self.height_px)
         if c0 >= c1 or r0 >= r1:
             return                                 # wholly outside the field
-        if self.compiled:
-            render_kernels.draw_ball_kernel(
-                frame, self.gain, self.col_centres_px, self.row_centres_px,
-                us.astype(np.float32), vs.astype(np.float32), rs.astype(np.float32),
-                r0, r1, c0, c1, self.row_footprint, np.float32(cfg.ball_shading_grey),
-                np.float32(cfg.ball_grey - cfg.ball_shading_grey * _MEAN_MU))
-            return
         self.draw_ball_reference(frame, us, vs, rs, r0, r1, c0, c1)
 
     def draw_ball_reference(self, frame: np.ndarray, us: np.ndarray, vs: np.ndarray,
@@ -156,6 +157,16 @@ class FieldRenderer:
         the band along the line must match bit for bit).
         """
         cfg = self.config
+        if self.compiled and band:   # these steps and the compositing in one call
+            proj = self.projection
+            render_kernels.draw_string_kernel(
+                frame, self.gain, self.col_centres_px, self.row_centres_px,
+                np.ascontiguousarray(centre_m, dtype=np.float64),
+                np.ascontiguousarray(pivot_m, dtype=np.float64), proj.centre_m, proj.rotation,
+                float(proj.focal_px), float(proj.axis_px[0]), float(proj.axis_px[1]),
+                float(proj.ball_radius_m), float(cfg.string_diameter_m), _STRING_MIN_DEPTH_M,
+                self.width_px, self.height_px, np.float32(cfg.string_grey))
+            return
         # plain floats: a handful of 3-vectors, where each numpy call costs more than the maths
         cx, cy, cz = map(float, centre_m)
         px_, py_, pz_ = map(float, pivot_m)

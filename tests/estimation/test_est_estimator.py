@@ -270,3 +270,32 @@ def test_gate_stays_tight_on_a_long_large_swing() -> None:
     rejected_unchanged(est, "outlier", lambda: est.add_observation(
         0, float(t[-2]), float(px[-2, 0] + 3.0), float(px[-2, 1])))   # 3 px = 10 mm off
     assert est.add_observation(0, float(t[-1]), *map(float, px[-1])) is not None
+
+
+def test_refit_interval_at_a_high_field_rate() -> None:
+    """At 500 fields/s with a 20 ms refit interval, the nonlinear model is refitted (and
+    add_observation returns a model) once per interval, with every measurement in it, and
+    predicts as well as a refit at every field."""
+    global DT
+    saved, DT = DT, 0.002
+    try:
+        scene = Scene(BIG, n=1500, seed=3)                    # 3 s at 500 fields/s
+    finally:
+        DT = saved
+    every = Estimator(EstimatorConfig(), CALS)
+    spaced = Estimator(EstimatorConfig(nonlinear_min_interval_s=0.02), CALS)
+    published: list[float] = []
+    for i, t in enumerate(scene.t):
+        every.add_observation(0, float(t), *map(float, scene.px[0][i]))
+        m = spaced.add_observation(0, float(t), *map(float, scene.px[0][i]))
+        if m is not None and m.kind == "nonlinear":
+            published.append(float(t))
+            assert m is spaced.model(0)
+    a, b = every.model(0), spaced.model(0)
+    assert a is not None and b is not None and b.kind == a.kind == "nonlinear"
+    assert 0.0 <= a.epoch_s - b.epoch_s < 0.02
+    assert b.n_measurements == a.n_measurements
+    gaps = np.diff(published)
+    assert len(published) > 100 and gaps.min() >= 0.02 - 1e-9 and gaps.max() < 0.02 + 0.0021
+    assert scene.error(spaced, 0) < 1e-3
+    assert abs(scene.error(spaced, 0) - scene.error(every, 0)) < 2e-4

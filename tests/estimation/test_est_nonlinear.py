@@ -125,3 +125,38 @@ def test_incremental_track_matches_the_full_fit() -> None:
             assert np.max(np.abs(res.params[2:] - full.params[2:])) < 2e-6       # m/s
             assert abs(res.residual_rms_m / full.residual_rms_m - 1.0) < 0.02
             assert np.allclose(res.covariance, full.covariance, rtol=0.05, atol=1e-12)
+
+
+def test_batched_refinement_matches_one_at_a_time() -> None:
+    """add_many of k measurements is the same fit as k calls of add (one solve, not k)."""
+    from swingstrike.estimation.nonlinear import NonlinearTrack
+
+    cfg = NonlinearConfig()
+    rng = np.random.default_rng(8)
+    s0 = ellipse_state(0.4, 0.15, 0.2, 0.5)
+    t = 50.0 + 0.002 * np.arange(400)                 # 500 fields/s, 0.8 s
+    pos, _ = truth(t, s0, t0=50.0)
+    meas = pos + rng.normal(0.0, NOISE, pos.shape)
+    lin = LinearFit(ALPHA, OMEGA)
+    for ti, (x, y) in zip(t[:40], meas[:40]):
+        lin.add(ti, x, y)
+
+    def start() -> NonlinearTrack:
+        return NonlinearTrack(t[:40], meas[:40, 0], meas[:40, 1], lin.state(t[39]), PEND, cfg)
+
+    one, many = start(), start()
+    for k0 in range(40, t.size, 10):                  # batches of 10: a refit every 20 ms
+        batch = [(float(t[k]), float(meas[k, 0]), float(meas[k, 1]))
+                 for k in range(k0, min(k0 + 10, t.size))]
+        for m in batch:
+            a = one.add(*m)
+        b = many.add_many(batch)
+        assert b.epoch_s == a.epoch_s == batch[-1][0] and b.n == a.n <= cfg.max_points
+        assert np.max(np.abs(b.params[:2] - a.params[:2])) < 1e-7                 # m
+        assert np.max(np.abs(b.params[2:] - a.params[2:])) < 1e-6                 # m/s
+        # the sequential track may renew its nominal in between (chord method): the same
+        # fixed point, a covariance from a Jacobian a few 1e-4 apart
+        scale = np.sqrt(np.outer(np.diag(a.covariance), np.diag(a.covariance)))
+        assert np.all(np.abs(b.covariance - a.covariance) <= 1e-3 * scale)
+    with pytest.raises(ValueError, match="not after"):
+        many.add_many([(float(t[-1]) + 0.01, 0.0, 0.0), (float(t[-1]) + 0.005, 0.0, 0.0)])

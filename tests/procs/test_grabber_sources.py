@@ -22,11 +22,13 @@ def test_the_sim_cable_delivers_each_field_and_counts_the_skipped_ones() -> None
     got: list[tuple[np.ndarray, int]] = []
     drops: list[int] = []
     src = SimCableSource("ss/sim/camera/cam0", lambda img, t: got.append((img.copy(), t)),
-                         lambda key, cls, handler, keep: subscribed.update(
-                             key=key, cls=cls, handler=handler, keep=keep), drops.append)
+                         lambda key, cls, handler, keep, depth: subscribed.update(
+                             key=key, cls=cls, handler=handler, keep=keep, depth=depth),
+                         drops.append)
     assert isinstance(src, CameraSource) and src.status == "starting"
     src.start()
     assert subscribed["key"] == "ss/sim/camera/cam0" and subscribed["keep"] == "latest"
+    assert subscribed["depth"] == 2     # a hiccup shorter than a field period drops nothing
     assert subscribed["cls"] is Frame
     for seq in (0, 1, 4):
         subscribed["handler"](_field(seq, bytes(range(seq, seq + 12))))

@@ -178,7 +178,7 @@ def test_launch_toml_params_keep_todays_values() -> None:
     trk = declared_params("swingstrike.procs.tracker").check(launch.process("tracker").params)
     assert (trk["annotations"], trk["use_estimator"], trk["frames"]) == (True, True, "latest")
     rec = declared_params("swingstrike.procs.recorder").check(launch.process("recorder").params)
-    assert (rec["flush_period_s"], rec["chunk_bytes"], rec["zstd_level"]) == (0.5, 4 << 20, 1)
+    assert (rec["flush_period_s"], rec["chunk_bytes"], rec["zstd_level"]) == (0.5, 1 << 20, 1)
 
 
 def overrides_in(*items: str) -> dict:

@@ -121,3 +121,35 @@ def test_heartbeat_percentiles_are_numpys(n: int) -> None:
     last = values[-2048:]
     want = [*np.percentile(last, [50, 90, 99]), last.max()]
     assert np.allclose(w.percentiles(), want, rtol=1e-12, atol=0.0)
+
+
+def test_latest_inbox_keeps_its_depth_and_detached_samples_are_handed_over() -> None:
+    """keep="latest" with depth 2 hands the loop the two newest messages in order and counts
+    the older ones as dropped; a raw subscription's ``detach`` copy is what its handler gets."""
+    from swingstrike.msgs import LogLine
+
+    node = _node()
+    got: list[str] = []
+    raw: list[tuple[bytes, int]] = []
+    try:
+        with pytest.raises(ValueError, match="depth"):
+            node.subscribe("ss/test/a", LogLine, got.append, keep="latest", depth=0)
+        with pytest.raises(ValueError, match="raw"):
+            node.subscribe("ss/test/a", LogLine, got.append, detach=lambda s: s)
+        node.subscribe("ss/test/a", LogLine, lambda m: got.append(m.text), keep="latest",
+                       depth=2)
+        node.subscribe("ss/test/a", object, lambda d, ns: raw.append((d, ns)), raw=True,  # type: ignore[arg-type]
+                       detach=lambda s: s.payload.to_bytes())
+        pub = node.publisher("ss/test/a", LogLine)
+        for k in range(5):
+            pub.put(LogLine(text=f"m{k}"))
+        end = time.monotonic() + 2.0
+        while sum(i.received for i in node._inboxes) < 10 and time.monotonic() < end:
+            time.sleep(0.01)
+        node.spin_once(timeout_s=0.0)
+    finally:
+        node.close()
+    assert got == ["m3", "m4"]
+    assert [LogLine.FromString(d).text for d, _ns in raw] == [f"m{k}" for k in range(5)]
+    assert all(isinstance(d, bytes) for d, _ns in raw)
+    assert node.dropped == 3
