@@ -59,7 +59,9 @@ class Scene:
         self.log_pub = node.publisher(topics.PREFIX + "/scene/log", Log)
         node.subscribe(topics.TRUTH, SimTruth, self.on_truth, keep="latest")
         node.subscribe(topics.MOTION, MotionEstimate, self.scene.on_motion, keep="latest")
-        node.subscribe(topics.LOG.format(process="*"), LogLine, self.on_log)
+        # log lines are republished for Foxglove's Log panel at the next wake (at most
+        # IDLE_WAKE_S later): none wakes the loop on its own
+        node.subscribe(topics.LOG.format(process="*"), LogLine, self.on_log, wake=False)
         node.every(1.0 / params["rate_hz"], self.publish)
 
     def on_truth(self, t: SimTruth) -> None:

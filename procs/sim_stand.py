@@ -64,7 +64,7 @@ PARAMS = ParamSpec(
     Param("exposure_s", float, None, "exposure time (unset: the stand file's), s", ge=0.0, le=1.0),
     Param("strings", bool, True, "draw the strings"),
     Param("lookahead_s", float, LOOKAHEAD_S, "the world is computed this far ahead of the "
-          "clock (capped at the arm's command latency), s", ge=0.0, le=1.0),
+          "clock (capped at the arm's command latency less 50 ms), s", ge=0.0, le=1.0),
 )
 
 
@@ -104,7 +104,11 @@ class SimStand:
         self.stand = SimulatedStand(config, camera, driver, settings, node, publishers,
                                     clock_s=time.monotonic, clock_ns=time.monotonic_ns,
                                     now_s=now)
-        node.subscribe(topics.SETPOINT, ArmSetpoint, self.stand.on_setpoint)
+        # Setpoints do not wake the loop: each takes effect at its sent time + the command
+        # latency (0.23 s), far beyond what the world computes ahead (lookahead_s), so the
+        # next wake (an output instant, at least every arm-state period) applies it in time
+        # and 100 wakes a second are saved.
+        node.subscribe(topics.SETPOINT, ArmSetpoint, self.stand.on_setpoint, wake=False)
         node.at_deadlines(self.stand.tick)
         node.log("info", f"simulated stand: {camera.width_px}x{camera.height_px} at "
                          f"{1 / camera.field_period_s:g} Hz, physics at {1 / self.stand.dt:g} Hz, "

@@ -13,6 +13,11 @@ from swingstrike.sim.world import World
 LATE_STATUS_HOLD_S = 10.0   # the heartbeat status says "behind" this long after a late output
 MAX_STEPS_PER_TICK = 200    # physics steps caught up in one call at most (then it jumps)
 LOOKAHEAD_S = 0.015         # the world is computed this far ahead of the clock (s)
+#: The longest a setpoint may wait in the stand's inbox before the loop applies it (setpoints
+#: do not wake the loop; it wakes at least this often: the node's IDLE_WAKE_S). The world
+#: computes ahead at most the command latency less this, so no setpoint comes too late for
+#: what was computed.
+SETPOINT_WAIT_S = 0.05
 COARSE_STEPS = 5            # steps merged into one while no contact is possible (5 ms)
 CONTACT_CHECK_AHEAD = 20    # steps one "no contact possible" check covers (arm at rest)
 

@@ -15,7 +15,8 @@ from swingstrike.arm.driver import ArmDriver
 from swingstrike.msgs import ArmSetpoint, ExperimentCommand
 from swingstrike.msgs.planning_pb2 import Operation
 from swingstrike.sim.camera import Camera
-from swingstrike.sim.clock import MAX_STEPS_PER_TICK, LagMonitor, StepBatcher, on_step_grid
+from swingstrike.sim.clock import (MAX_STEPS_PER_TICK, SETPOINT_WAIT_S, LagMonitor, StepBatcher,
+                                   on_step_grid)
 from swingstrike.sim.config import StandConfig
 from swingstrike.sim.events import ImpactEvent
 from swingstrike.sim.fields import OutputSchedule, RenderGuard
@@ -69,7 +70,7 @@ class StandSettings:
     balls_hung_after_s: float   # the first trial is hung this long after the start
     truth_period_s: float
     arm_period_s: float
-    lookahead_s: float          # capped at the driver's command latency
+    lookahead_s: float          # capped at the command latency less SETPOINT_WAIT_S
     draw_strings: bool
 
 
@@ -136,7 +137,8 @@ class SimulatedStand:
         # ahead of the clock, less than the arm's command latency, so no setpoint that
         # could change what it computed is yet to come.
         self.outbox: deque[Output] = deque()
-        self.lookahead_s = min(settings.lookahead_s, driver.command_latency_s)
+        self.lookahead_s = max(0.0, min(settings.lookahead_s,
+                                        driver.command_latency_s - SETPOINT_WAIT_S))
         self.lag = LagMonitor(host, clock_s)
         self.batcher = StepBatcher(self.dt)
         self.render_guard = RenderGuard()

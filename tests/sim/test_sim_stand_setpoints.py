@@ -89,3 +89,22 @@ def test_a_setpoint_the_controller_refuses_is_a_value_error_and_changes_nothing(
     with pytest.raises(ValueError, match="non-finite joint angle"):
         stand.on_setpoint(nan)
     assert _effective_times(stand) == [] and stand.driver.state().setpoints_rejected == 2
+
+
+def test_a_setpoint_waiting_for_the_next_wake_is_never_late(stand) -> None:
+    """Setpoints do not wake the stand's loop: one sent just after a wake waits up to the
+    node's idle wake before it is applied. The world computes ahead at most the command
+    latency less that wait, so even then its moment has not been computed."""
+    from swingstrike.runtime.node import IDLE_WAKE_S
+    from swingstrike.sim.clock import SETPOINT_WAIT_S
+
+    assert SETPOINT_WAIT_S >= IDLE_WAKE_S
+    latency = stand.driver.command_latency_s
+    assert stand.lookahead_s <= latency - SETPOINT_WAIT_S
+    now = time.monotonic()
+    _compute_ahead(stand, now + stand.lookahead_s)        # as far ahead as a tick goes
+    # sent at `now`, applied only a whole idle wake later, when the world is that far on
+    _compute_ahead(stand, now + SETPOINT_WAIT_S + stand.lookahead_s)
+    stand.on_setpoint(_setpoint(stand, now, 1))
+    assert stand.setpoints_late == 0
+    assert _effective_times(stand) == [pytest.approx(now + latency, abs=1e-9)]
