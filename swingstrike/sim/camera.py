@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from swingstrike.camera_model import image_plane_mm, pixel_of_image_plane
+from swingstrike.sim import render_kernels
 from swingstrike.sim.projection import PinholeProjection
 from swingstrike.sim.render import FieldRenderer
 from swingstrike.stand import CameraMount, packaged_stand
@@ -152,9 +153,9 @@ class Camera:
     (swingstrike.sim.render.FieldRenderer).
 
     ``seed`` fixes the static background texture and the sensor-noise bank; the noise of
-    each field is drawn from the ``rng`` passed to :meth:`render`. ``compiled``: balls and
-    strings composited by the numba kernels (swingstrike.sim.render_kernels) or by the
-    numpy reference they match to the bit.
+    each field is drawn from the ``rng`` passed to :meth:`render`. ``compiled``: the balls'
+    projection, and balls and strings composited, by the numba kernels
+    (swingstrike.sim.render_kernels), or by the numpy reference they match to the bit.
     """
 
     def __init__(self, config: CameraConfig | None = None, seed: int = 0, *,
@@ -167,6 +168,9 @@ class Camera:
         self.ball_radius_m = 0.5 * cfg.ball_diameter_m
         self.field_period_s = 1.0 / cfg.field_rate_hz
         self.exposure_s = min(cfg.exposure_s, self.field_period_s)
+        n = cfg.exposure_samples if self.exposure_s > 0.0 else 1
+        # the exposure samples' offsets from its middle, s (see exposure_times)
+        self._exposure_offsets_s = self.exposure_s * ((np.arange(n) + 0.5) / n - 0.5)
         self.projection = PinholeProjection(
             cfg.optical_centre_m, cfg.yaw_rad, cfg.tilt_rad, self.focal_px,
             (0.5 * cfg.width_px + cfg.principal_offset_px[0],
@@ -231,8 +235,7 @@ class Camera:
         """
         cfg = self.config
         mid = t_s + (rng.normal(0.0, cfg.timestamp_jitter_s) if cfg.timestamp_jitter_s > 0 else 0.0)
-        n = cfg.exposure_samples if self.exposure_s > 0.0 else 1
-        return mid + self.exposure_s * ((np.arange(n) + 0.5) / n - 0.5)
+        return mid + self._exposure_offsets_s
 
     def capture(self, t_s: float, ball_centres_at: Callable[[float], np.ndarray],
                 rng: np.random.Generator, pivots_m: np.ndarray | None = None) -> np.ndarray:
@@ -276,13 +279,22 @@ class Camera:
         n_sub, n_balls, _ = centres.shape
         frame = self.renderer.background_f32.copy()
         if n_balls:
-            pc = self.camera_coordinates(centres.reshape(-1, 3))
-            uv, rad = self.projection.image_of(pc)
+            points = centres.reshape(-1, 3)
+            proj = self.projection
+            if self.compiled:
+                uv, rad, z = render_kernels.project_kernel(
+                    np.ascontiguousarray(points), proj.centre_m, proj.rotation,
+                    float(proj.focal_px), float(proj.axis_px[0]), float(proj.axis_px[1]),
+                    float(proj.ball_radius_m))
+            else:
+                pc = self.camera_coordinates(points)
+                (uv, rad), z = proj.image_of(pc), pc[:, 2]
             uv = uv.reshape(n_sub, n_balls, 2)
             rad = rad.reshape(n_sub, n_balls)
-            depth = pc[:, 2].reshape(n_sub, n_balls).mean(axis=0)
+            depth = z.reshape(n_sub, n_balls).mean(axis=0)
+            in_view = np.isfinite(rad).all(axis=0)
             for b in np.argsort(-depth):           # far first, near last (occlusion)
-                if np.all(np.isfinite(rad[:, b])):
+                if in_view[b]:
                     self.renderer.draw_ball(frame, uv[:, b], rad[:, b])
             if pivots_m is not None and self.config.string_diameter_m > 0.0:
                 piv = np.asarray(pivots_m, dtype=np.float64).reshape(-1, 3)

@@ -38,9 +38,14 @@ class PinholeProjection:
         self._rot_f = tuple(tuple(map(float, row)) for row in self.rotation)
 
     def camera_coordinates(self, points_m: np.ndarray) -> np.ndarray:
-        """Camera-frame coordinates p_c = R^T (p - C) of stand points (n, 3) m."""
-        p = np.asarray(points_m, dtype=np.float64).reshape(-1, 3)
-        return (p - self.centre_m) @ self.rotation
+        """Camera-frame coordinates p_c = R^T (p - C) of stand points (n, 3) m.
+
+        Written out term by term, (d0 R0j + d1 R1j) + d2 R2j, as :meth:`camera_point` and
+        the compiled projection (swingstrike.sim.render_kernels.project_kernel) do, so all
+        three give the same bits (a matrix product may fuse multiply-adds)."""
+        d = np.asarray(points_m, dtype=np.float64).reshape(-1, 3) - self.centre_m
+        r = self.rotation
+        return d[:, 0:1] * r[0] + d[:, 1:2] * r[1] + d[:, 2:3] * r[2]
 
     def camera_point(self, p: tuple[float, float, float]) -> tuple[float, float, float]:
         """:meth:`camera_coordinates` of one point, in plain floats."""
@@ -60,7 +65,7 @@ class PinholeProjection:
             uv[:, 0] = self.axis_px[0] + pc[:, 0] * inv
             uv[:, 1] = self.axis_px[1] + pc[:, 1] * inv
             r = self.ball_radius_m
-            dist2 = np.einsum("ij,ij->i", pc, pc)
+            dist2 = pc[:, 0] * pc[:, 0] + pc[:, 1] * pc[:, 1] + pc[:, 2] * pc[:, 2]
             rad = inv * r * np.sqrt(dist2 / (dist2 - r * r))
         return uv, np.where(dist2 > r * r, rad, np.nan)
 

@@ -104,6 +104,34 @@ def composite_string_kernel(frame: np.ndarray, gain: np.ndarray, col_centres: np
 
 
 @njit(cache=True, nogil=True)
+def project_kernel(points_m: np.ndarray, centre_m: np.ndarray, rotation: np.ndarray,
+                   focal_px: float, axis_c: float, axis_r: float, ball_radius_m: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``PinholeProjection.image_of(camera_coordinates(points))`` for points (n, 3) m, in the
+    same float64 steps: image centres (n, 2) px, image radii (n,) px (NaN behind the camera
+    or inside the ball) and depths z_c (n,) m."""
+    n = points_m.shape[0]
+    uv = np.empty((n, 2))
+    rad = np.empty(n)
+    depth = np.empty(n)
+    r2 = ball_radius_m * ball_radius_m
+    for i in range(n):
+        d0 = points_m[i, 0] - centre_m[0]
+        d1 = points_m[i, 1] - centre_m[1]
+        d2 = points_m[i, 2] - centre_m[2]
+        x = d0 * rotation[0, 0] + d1 * rotation[1, 0] + d2 * rotation[2, 0]
+        y = d0 * rotation[0, 1] + d1 * rotation[1, 1] + d2 * rotation[2, 1]
+        z = d0 * rotation[0, 2] + d1 * rotation[1, 2] + d2 * rotation[2, 2]
+        depth[i] = z
+        inv = focal_px / z if z > 0.0 else np.nan
+        uv[i, 0] = axis_c + x * inv
+        uv[i, 1] = axis_r + y * inv
+        dist2 = x * x + y * y + z * z
+        rad[i] = inv * ball_radius_m * np.sqrt(dist2 / (dist2 - r2)) if dist2 > r2 else np.nan
+    return uv, rad, depth
+
+
+@njit(cache=True, nogil=True)
 def draw_ball_box_kernel(frame: np.ndarray, gain: np.ndarray, col_centres: np.ndarray,
                          row_centres: np.ndarray, us: np.ndarray, vs: np.ndarray,
                          rs: np.ndarray, width: int, height: int, pad: float,
@@ -246,6 +274,7 @@ def warm_up() -> None:
     for along_rows in (True, False):
         composite_string_kernel(f, f, centres, centres, idx, idx, 1, along_rows, one, one, one,
                                 one, one, one, one, one)
+    project_kernel(np.ones((2, 3)), np.zeros(3), np.eye(3), 1.0, 2.0, 2.0, 0.1)
     d = np.ones(2)
     draw_ball_box_kernel(f, f, centres, centres, d, d, d, 4, 4, 2.0, 1.0, one, one)
     v = np.array([0.0, 0.0, 1.0])

@@ -370,3 +370,31 @@ def test_a_deliberate_change_in_the_ball_kernel_is_seen() -> None:
 
     assert np.array_equal(kernel(cfg.ball_shading_grey), ref)
     assert not np.array_equal(kernel(cfg.ball_shading_grey * (1 + 1e-6)), ref)
+
+
+def test_compiled_projection_matches_numpy_to_the_bit() -> None:
+    """render_kernels.project_kernel gives image_of(camera_coordinates(p)) bit for bit: in
+    view, off the field, behind the camera (NaN) and inside the ball's radius (NaN)."""
+    from swingstrike.sim.stand_file import camera_config
+    from swingstrike.sim import render_kernels
+
+    cam = Camera(camera_config(None), seed=4)
+    proj = cam.projection
+    rng = np.random.default_rng(23)
+    pts = np.concatenate([
+        proj.centre_m + rng.normal(0.0, 0.6, (400, 3)) * [1, 1, 0] + [0, 0, -2.2],
+        proj.centre_m + rng.normal(0.0, 1.0, (100, 3)),           # some behind the camera
+        proj.centre_m + rng.normal(0.0, 0.01, (20, 3)),           # inside the ball's radius
+    ])
+    uv_k, rad_k, z_k = render_kernels.project_kernel(pts, proj.centre_m, proj.rotation,
+                                                     float(proj.focal_px), float(proj.axis_px[0]),
+                                                     float(proj.axis_px[1]),
+                                                     float(proj.ball_radius_m))
+    pc = cam.camera_coordinates(pts)
+    uv, rad = proj.image_of(pc)
+    assert np.array_equal(uv_k, uv, equal_nan=True)
+    assert np.array_equal(rad_k, rad, equal_nan=True)
+    assert np.array_equal(z_k, pc[:, 2])
+    assert np.isnan(rad).sum() > 20 and np.isfinite(rad).sum() > 300
+    for p in pts[:50]:
+        assert cam.projection.camera_point(tuple(p)) == tuple(cam.camera_coordinates(p)[0])
