@@ -174,6 +174,35 @@ def _mapped_by_this_process() -> set[str]:
         return set()
 
 
+def stand_processes() -> list[tuple[int, str]]:
+    """(pid, cmdline) of every live stand process on the machine (a supervisor or a process
+    it launched), this test process aside."""
+    out = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit() or int(entry) == os.getpid():
+            continue
+        try:
+            with open(f"/proc/{entry}/cmdline", "rb") as f:
+                cmd = f.read().replace(b"\0", b" ").decode(errors="replace")
+            with open(f"/proc/{entry}/stat", "rb") as f:
+                zombie = f.read().rsplit(b")", 1)[1].split()[0] == b"Z"
+        except OSError:
+            continue
+        if not zombie and ("swingstrike.runtime.launcher" in cmd or "swingstrike.tools.cli" in cmd
+                           or re.search(r"(^|[/ ])swingstrike run", cmd)):
+            out.append((int(entry), cmd))
+    return out
+
+
+def quiet_shm_segments(timeout_s: float = 15.0) -> set[str]:
+    """:func:`shm_segments` once no stand process of an earlier test is still alive (one
+    still starting or stopping may create or leave a segment that is not the next test's)."""
+    deadline = time.monotonic() + timeout_s
+    while stand_processes() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return shm_segments()
+
+
 def leaked_shm(before: set[str], grace_s: float = 3.0) -> set[str]:
     """Shared-memory segments that appeared since ``before`` and are still there after
     ``grace_s`` (zenoh unlinks some from a background thread), other than the test

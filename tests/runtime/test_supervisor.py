@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import collections
-import json
 import os
 import signal
 import threading
@@ -18,7 +17,7 @@ from mcap_protobuf.decoder import DecoderFactory
 from swingstrike.msgs import Heartbeat, Probe
 from swingstrike.runtime.bus import decode, encoding_of
 
-from conftest import children_of, client, launch_file, leaked_shm, read_log, shm_segments
+from conftest import children_of, client, launch_file, leaked_shm, quiet_shm_segments, read_log
 
 pytestmark = pytest.mark.integration
 
@@ -52,7 +51,7 @@ class Heartbeats:
 
 def test_duration_run_records_and_ends_clean(tmp_path: Path, stand_factory) -> None:
     """A --duration run exits 0, records a decodable MCAP, leaves no processes or shm."""
-    shm_before = shm_segments()
+    shm_before = quiet_shm_segments()
     launch, _ = launch_file(tmp_path, replace={
         "params = { rate_hz = 100, payload_bytes = 64 }":
         "params = { rate_hz = 100, payload_bytes = 100000, shm = true }"})
