@@ -28,8 +28,12 @@ class LinearFitConfig:
     gate_sigma, gate_floor_m: a measurement is an outlier when its distance from the
       prediction exceeds max(gate_sigma * sqrt(2 sigma_res^2 + sigma_pred^2), gate_floor_m)
       (2D distance; sigma_pred from the published model's covariance).
-    jump_run: this many consecutive outliers that fit one new free motion
-      (residual RMS <= start_rms_max_m) mean a strike or collision: the fit restarts on them.
+    jump_run, jump_min_span_s: this many consecutive outliers, spanning at least
+      jump_min_span_s, that fit one new free motion (residual RMS <= start_rms_max_m) mean a
+      strike or collision: the fit restarts on them. The span keeps the test the paper's at
+      any field rate: 3 fields span 80 ms at 25 fields/s, but 4 ms at 500, where any short
+      glitch of the tracker (a ball behind a string, a wrong blob for a few fields) is a
+      "free motion" of three nearly collinear points.
     window_max: accepted measurements of the current motion kept (for the nonlinear fit).
     """
 
@@ -43,6 +47,7 @@ class LinearFitConfig:
     gate_sigma: float = 5.0
     gate_floor_m: float = 0.006
     jump_run: int = 3
+    jump_min_span_s: float = 0.06
     window_max: int = 128
 
     def __post_init__(self) -> None:
@@ -51,6 +56,8 @@ class LinearFitConfig:
                              "(4 params, 2 numbers per measurement)")
         if self.jump_run < 2:
             raise ValueError("LinearFitConfig.jump_run must be >= 2")
+        if not 0.0 <= self.jump_min_span_s <= 1.0:
+            raise ValueError("LinearFitConfig.jump_min_span_s must be in [0, 1] s")
         if not self.reepoch_after_s > 0.0:
             raise ValueError("LinearFitConfig.reepoch_after_s must be > 0")
         if self.memory_s is not None and not self.memory_s > 0.0:
@@ -274,9 +281,9 @@ class BallFit:
     nonlinear fit and for restarts. A measurement passes the gate when
     |m - p(t)| <= max(gate_sigma sqrt(2 sigma_res^2 + sigma_pred(t)^2), gate_floor_m), p and
     sigma_res of the reference model (the published one, linear or nonlinear). A run of
-    jump_run consecutive rejected measurements that one fresh linear fit explains to
-    start_rms_max_m is a new free motion after a strike or a collision: the fit restarts
-    on it (isolated outliers never reach the sums).
+    jump_run consecutive rejected measurements spanning jump_min_span_s that one fresh
+    linear fit explains to start_rms_max_m is a new free motion after a strike or a
+    collision: the fit restarts on it (isolated outliers never reach the sums).
     """
 
     def __init__(self, alpha_per_s: float, omega_rad_s: float,
@@ -370,9 +377,13 @@ class BallFit:
     def _outlier(self, t_s: float, dx_m: float, dy_m: float) -> str:
         cfg = self.config
         self._run.append((t_s, dx_m, dy_m))
-        if len(self._run) < cfg.jump_run:
+        # the newest jump_run outliers, or more of them until they span jump_min_span_s
+        k = len(self._run) - cfg.jump_run
+        while k > 0 and t_s - self._run[k][0] < cfg.jump_min_span_s:
+            k -= 1
+        if k < 0 or t_s - self._run[k][0] < cfg.jump_min_span_s:
             return OUTLIER
-        run = self._run[-cfg.jump_run:]
+        run = self._run[k:]
         trial = LinearFit(self.fit.alpha, self.fit.omega, cfg)
         for m in run:
             trial.add(*m)

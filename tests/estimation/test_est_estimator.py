@@ -299,3 +299,43 @@ def test_refit_interval_at_a_high_field_rate() -> None:
     assert len(published) > 100 and gaps.min() >= 0.02 - 1e-9 and gaps.max() < 0.02 + 0.0021
     assert scene.error(spaced, 0) < 1e-3
     assert abs(scene.error(spaced, 0) - scene.error(every, 0)) < 2e-4
+
+
+def test_a_short_glitch_at_a_high_field_rate_is_not_a_strike() -> None:
+    """At 500 fields/s three outliers span 4 ms: a glitch of the tracker for a few fields
+    (here 5 fields, 2 cm off, moving as one free motion would) must not restart the fit;
+    a real strike still does, once its outliers span jump_min_span_s (60 ms, the paper's
+    3 fields at 25 fields/s take 80 ms)."""
+    global DT
+    saved, DT = DT, 0.002
+    try:
+        scene = Scene(BIG, n=700, seed=5)                     # 1.4 s at 500 fields/s
+    finally:
+        DT = saved
+    est = Estimator(EstimatorConfig(nonlinear_min_interval_s=0.02), CALS)
+    for i in range(500):
+        est.add_observation(0, float(scene.t[i]), *map(float, scene.px[0][i]))
+    m_before = est.model(0)
+    for i in range(500, 505):                                # 10 ms off by ~2 cm (6.5 px)
+        col, row = scene.px[0][i]
+        assert est.add_observation(0, float(scene.t[i]), col + 6.5 + 0.1 * (i - 500), row) is None
+    for i in range(505, 700):
+        est.add_observation(0, float(scene.t[i]), *map(float, scene.px[0][i]))
+    c = est.counters
+    assert c["outlier"] == 5 and c["strike_restart"] == 0 and m_before is not None
+    assert scene.error(est, 0) < 1e-3          # the same motion, 5 s ahead to < 1 mm
+    # a real strike: a new motion from t_hit on, 500 fields/s
+    t_hit = float(scene.t[-1])
+    t = t_hit + 0.002 * np.arange(1, 200)
+    pos, _ = truth(np.append(t, t[-1] + 1.0), (0.05, -0.1, 0.3, -0.45), t0=t_hit)
+    px = CAM.pixels(ball_xyz(CALS[0].rest_x_m, CALS[0].rest_y_m, pos[:-1]))
+    px += np.random.default_rng(9).normal(0.0, PX_NOISE, px.shape)
+    restarted_at = None
+    for ti, p in zip(t, px):
+        est.add_observation(0, float(ti), *map(float, p))
+        if restarted_at is None and est.counters["strike_restart"] == 1:
+            restarted_at = float(ti)
+    assert restarted_at is not None and 0.06 <= restarted_at - t[0] < 0.07
+    m = est.model(0)
+    want = pos[-1] + [CALS[0].rest_x_m, CALS[0].rest_y_m]
+    assert m is not None and np.hypot(*(np.array(position_at(m, t[-1] + 1.0)) - want)) < 1e-3
