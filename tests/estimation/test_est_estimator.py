@@ -22,9 +22,9 @@ class Scene:
     """Two balls on given orbits, observed through the pinhole camera with pixel noise."""
 
     def __init__(self, orbits: tuple[tuple[float, float, float], ...], n: int = 50,
-                 seed: int = 0, horizon_s: float = 5.0) -> None:
+                 seed: int = 0, horizon_s: float = 5.0, dt_s: float = DT) -> None:
         rng = np.random.default_rng(seed)
-        self.t = T0 + DT * np.arange(n)
+        self.t = T0 + dt_s * np.arange(n)
         self.t_pred = self.t[-1] + horizon_s
         self.px: list[np.ndarray] = []
         self.future: list[np.ndarray] = []
@@ -276,12 +276,7 @@ def test_refit_interval_at_a_high_field_rate() -> None:
     """At 500 fields/s with a 20 ms refit interval, the nonlinear model is refitted (and
     add_observation returns a model) once per interval, with every measurement in it, and
     predicts as well as a refit at every field."""
-    global DT
-    saved, DT = DT, 0.002
-    try:
-        scene = Scene(BIG, n=1500, seed=3)                    # 3 s at 500 fields/s
-    finally:
-        DT = saved
+    scene = Scene(BIG, n=1500, seed=3, dt_s=0.002)            # 3 s at 500 fields/s
     every = Estimator(EstimatorConfig(), CALS)
     spaced = Estimator(EstimatorConfig(nonlinear_min_interval_s=0.02), CALS)
     published: list[float] = []
@@ -306,12 +301,7 @@ def test_a_short_glitch_at_a_high_field_rate_is_not_a_strike() -> None:
     (here 5 fields, 2 cm off, moving as one free motion would) must not restart the fit;
     a real strike still does, once its outliers span jump_min_span_s (60 ms, the paper's
     3 fields at 25 fields/s take 80 ms)."""
-    global DT
-    saved, DT = DT, 0.002
-    try:
-        scene = Scene(BIG, n=700, seed=5)                     # 1.4 s at 500 fields/s
-    finally:
-        DT = saved
+    scene = Scene(BIG, n=700, seed=5, dt_s=0.002)             # 1.4 s at 500 fields/s
     est = Estimator(EstimatorConfig(nonlinear_min_interval_s=0.02), CALS)
     for i in range(500):
         est.add_observation(0, float(scene.t[i]), *map(float, scene.px[0][i]))
