@@ -95,7 +95,8 @@ class FieldRenderer:
         if self.compiled:            # the box and the compositing in one call
             render_kernels.draw_ball_box_kernel(
                 frame, self.gain, self.col_centres_px, self.row_centres_px,
-                np.ascontiguousarray(us, dtype=np.float64), np.ascontiguousarray(vs, dtype=np.float64),
+                np.ascontiguousarray(us, dtype=np.float64),
+                np.ascontiguousarray(vs, dtype=np.float64),
                 np.ascontiguousarray(rs, dtype=np.float64), self.width_px, self.height_px, pad,
                 self.row_footprint, np.float32(cfg.ball_shading_grey),
                 np.float32(cfg.ball_grey - cfg.ball_shading_grey * _MEAN_MU))

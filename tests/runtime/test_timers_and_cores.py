@@ -138,7 +138,8 @@ def test_latest_inbox_keeps_its_depth_and_detached_samples_are_handed_over() -> 
             node.subscribe("ss/test/a", LogLine, got.append, detach=lambda s: s)
         node.subscribe("ss/test/a", LogLine, lambda m: got.append(m.text), keep="latest",
                        depth=2)
-        node.subscribe("ss/test/a", object, lambda d, ns: raw.append((d, ns)), raw=True,  # type: ignore[arg-type]
+        node.subscribe("ss/test/a", object,  # type: ignore[arg-type]
+                       lambda d, ns: raw.append((d, ns)), raw=True,
                        detach=lambda s: s.payload.to_bytes())
         pub = node.publisher("ss/test/a", LogLine)
         for k in range(5):
