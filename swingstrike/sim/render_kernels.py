@@ -1,12 +1,16 @@
-"""The simulated camera's compositing of balls and strings in compiled code (numba).
+"""The simulated camera's projection and its compositing of balls and strings in compiled
+code (numba).
 
 The readable versions are ``FieldRenderer.draw_ball_reference`` and
 ``FieldRenderer.composite_string_reference`` (swingstrike.sim.render: numpy on the pixels
-of a bounding box or of a band along a string). These kernels do the same float32 arithmetic, pixel by pixel, in the
-same order (the sum over exposure samples too), so a field is the same to the bit:
+of a bounding box or of a band along a string), ``FieldRenderer.draw_string``'s geometry
+and ``PinholeProjection.image_of(camera_coordinates(...))``. These kernels do the same
+arithmetic (float32 on pixels, float64 in the geometry), step by step in the same order
+(the sum over exposure samples too), so a field is the same to the bit:
 tests/sim/test_camera.py renders random scenes both ways and compares them. In numpy
-each ball of each field costs a dozen temporary arrays over (samples x box); here one
-pass over the box (``swingstrike bench --only tracker`` times a render both ways).
+each ball of each field costs a dozen temporary arrays over (samples x box), and the
+geometry around them a few dozen calls on 3-vectors; here one call each (the whole of
+``draw_ball`` and of ``draw_string``, and the balls' projection at every exposure sample).
 
 Compiled with ``cache=True``: setup-env.sh fills the cache after installing and
 :func:`warm_up` loads it at the start of the simulated stand.
