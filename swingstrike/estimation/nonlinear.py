@@ -328,11 +328,10 @@ class NonlinearTrack:
         states = [s0] + [tuple(s0[k] + (d if k == i else 0.0) for k in range(4))
                          for i in range(4)]
         head0 = head = self.head_s
-        for t_s, _dx, _dy in measurements:
-            if not t_s > head:
-                raise ValueError(f"NonlinearTrack.add: t_s {t_s} is not after {head}")
-            head = t_s
-        head = head0
+        times = [head0] + [m[0] for m in measurements]
+        for before, t_s in zip(times, times[1:]):
+            if not t_s > before:
+                raise ValueError(f"NonlinearTrack.add: t_s {t_s} is not after {before}")
         rows: list[np.ndarray] = []
         resid: list[tuple[float, float]] = []
         span = measurements[-1][0] - head0
@@ -345,7 +344,7 @@ class NonlinearTrack:
                 resid.append((nom[0] - dx_m, nom[1] - dy_m))
                 head = t_s
             states = [nom]
-            w = (np.array([m[0] for m in measurements]) - head0) * (1.0 / span)
+            w = (np.array(times[1:]) - head0) * (1.0 / span)
             top = _STATE_ROWS[0]
             rows = list(top + w[:, None, None] * (phi[:2] - top))   # Phi_i's first two rows
         else:
@@ -366,7 +365,7 @@ class NonlinearTrack:
         r = np.concatenate([self._r, resid])
         # the window: within window_s of the newest time, at most max_points
         t = self._t
-        t.extend(m[0] for m in measurements)
+        t.extend(times[1:])
         self._m.extend((m[1], m[2]) for m in measurements)
         keep = max(0, len(t) - cfg.max_points)
         while keep < len(t) - 1 and head - t[keep] > cfg.window_s:

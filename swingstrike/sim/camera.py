@@ -14,7 +14,6 @@ from typing import Any
 import numpy as np
 
 from swingstrike.camera_model import image_plane_mm, pixel_of_image_plane
-from swingstrike.sim import render_kernels
 from swingstrike.sim.projection import PinholeProjection
 from swingstrike.sim.render import FieldRenderer
 from swingstrike.stand import CameraMount, packaged_stand
@@ -279,16 +278,7 @@ class Camera:
         n_sub, n_balls, _ = centres.shape
         frame = self.renderer.background_f32.copy()
         if n_balls:
-            points = centres.reshape(-1, 3)
-            proj = self.projection
-            if self.compiled:
-                uv, rad, z = render_kernels.project_kernel(
-                    np.ascontiguousarray(points), proj.centre_m, proj.rotation,
-                    float(proj.focal_px), float(proj.axis_px[0]), float(proj.axis_px[1]),
-                    float(proj.ball_radius_m))
-            else:
-                pc = self.camera_coordinates(points)
-                (uv, rad), z = proj.image_of(pc), pc[:, 2]
+            uv, rad, z = self.projection.project(centres.reshape(-1, 3), self.compiled)
             uv = uv.reshape(n_sub, n_balls, 2)
             rad = rad.reshape(n_sub, n_balls)
             depth = z.reshape(n_sub, n_balls).mean(axis=0)

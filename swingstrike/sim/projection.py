@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 
+from swingstrike.sim import render_kernels
+
 
 class PinholeProjection:
     """An exact pinhole above the stand, looking down (docs/conventions.md).
@@ -68,6 +70,20 @@ class PinholeProjection:
             dist2 = pc[:, 0] * pc[:, 0] + pc[:, 1] * pc[:, 1] + pc[:, 2] * pc[:, 2]
             rad = inv * r * np.sqrt(dist2 / (dist2 - r * r))
         return uv, np.where(dist2 > r * r, rad, np.nan)
+
+    def project(self, points_m: np.ndarray, compiled: bool
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Image centres (n, 2) px, image radii (n,) px and depths z_c (n,) m of balls at stand
+        points (n, 3) m: :meth:`image_of` of :meth:`camera_coordinates`, by the compiled
+        kernel (swingstrike.sim.render_kernels.project_kernel, the same bits) or in numpy."""
+        if compiled:
+            return render_kernels.project_kernel(
+                np.ascontiguousarray(points_m, dtype=np.float64), self.centre_m, self.rotation,
+                float(self.focal_px), float(self.axis_px[0]), float(self.axis_px[1]),
+                float(self.ball_radius_m))
+        pc = self.camera_coordinates(points_m)
+        uv, rad = self.image_of(pc)
+        return uv, rad, pc[:, 2]
 
     def unproject(self, pixels_px: np.ndarray, z_m: float | np.ndarray) -> np.ndarray:
         """Stand points (n, 3) m on the planes z = z_m that image at (col, row) px (n, 2).
